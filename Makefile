@@ -1,0 +1,41 @@
+# ErgoRL: `make all` = set-up + the whole workflow on the embedded default; `make test` = set-up + tests.
+SHELL := /bin/bash
+PYTHON ?= python3
+VENV ?= .venv
+PY := $(VENV)/bin/python
+CORES ?= 2
+STAMP := $(VENV)/.ergorl-installed
+
+.PHONY: all test setup system-deps lint clean
+
+all: setup
+	$(VENV)/bin/snakemake --cores $(CORES) all
+
+test: setup
+	@set +e; $(PY) -m pytest -q tests; rc=$$?; \
+	if [ $$rc -eq 5 ]; then echo "pytest collected no tests: failing on purpose" >&2; exit 1; fi; exit $$rc
+
+setup: $(STAMP)
+
+# Debian packages (installed only when missing; needs root or sudo).
+system-deps:
+	@missing=""; for p in $(DEBIAN_PACKAGES); do dpkg -s $$p >/dev/null 2>&1 || missing="$$missing $$p"; done; \
+	if [ -n "$$missing" ]; then echo "installing Debian packages:$$missing"; \
+	  apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq $$missing; fi
+
+DEBIAN_PACKAGES :=
+
+$(STAMP): requirements.lock pyproject.toml | system-deps
+	test -x $(PY) || $(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install -q --upgrade pip
+	$(PY) -m pip install -q "$$(grep -E '^torch==' requirements.lock)"
+	$(PY) -m pip install -q -r requirements.lock
+	$(PY) -m pip install -q --no-deps -e .
+	$(PY) -c "import ergorl, mujoco, smplx, torch; print('ergorl', ergorl.__version__, '| mujoco', mujoco.__version__, '| torch', torch.__version__)"
+	touch $@
+
+lint: setup
+	$(VENV)/bin/snakemake --lint text || true
+
+clean:
+	rm -rf results logs benchmarks .snakemake

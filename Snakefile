@@ -1,0 +1,23 @@
+# ErgoRL: physics-constrained, individualised RL for ergonomic task-motion correction.
+# Stages live in workflow/rules/<stage>.smk; configuration is documented in config/README.md.
+from snakemake.utils import min_version, validate
+
+min_version("9.0")
+
+
+configfile: "config/config.yaml"
+
+
+validate(config, "workflow/schemas/config.schema.yaml")
+
+
+include: "workflow/rules/common.smk"
+include: "workflow/rules/data.smk"
+include: "workflow/rules/body.smk"
+
+
+rule all:
+    default_target: True
+    input:
+        rules.clips.output.index,
+        rules.subjects.output.table,

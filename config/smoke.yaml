@@ -1,0 +1,12 @@
+# Tiny configuration for tests and CI: same pipeline, minutes on 2 cores.
+seed: 0
+embedded:
+  n_subjects: 3
+  sequences_per_activity: 1
+  distractors_per_subject: 1
+  duration_s: [9.0, 10.0]
+  source_fps: [120.0, 59.94, 100.0]
+  smplx_fraction: 0.4
+  val_fraction: 0.25
+clips:
+  stride_frames: 120

@@ -1,0 +1,133 @@
+"""SMPL skeleton through ``smplx.SMPL`` (the real library API, unmodified).
+
+AMASS poses live in a z-up world (metres), so joints computed from an AMASS ``root_orient``
+and ``trans`` are already z-up; the rest (T-pose) skeleton with identity root orientation is
+in SMPL's canonical y-up frame and :func:`canonical_to_zup` turns it into the MuJoCo standing
+frame (z-up, facing +x, left = +y).
+"""
+
+from __future__ import annotations
+
+import logging
+import pickle
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from ergorl.errors import BodyModelError, DataFormatError
+from ergorl.data.records import BodyMotion
+
+log = logging.getLogger(__name__)
+
+N_SMPL_JOINTS = 24
+SMPL_JOINT_NAMES = (
+    "pelvis", "left_hip", "right_hip", "spine1", "left_knee", "right_knee", "spine2",
+    "left_ankle", "right_ankle", "spine3", "left_foot", "right_foot", "neck", "left_collar",
+    "right_collar", "head", "left_shoulder", "right_shoulder", "left_elbow", "right_elbow",
+    "left_wrist", "right_wrist", "left_hand", "right_hand",
+)
+SMPL_PARENTS = (-1, 0, 0, 0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 9, 9, 12, 13, 14, 16, 17, 18, 19, 20, 21)
+# Canonical (y-up, facing +z, left +x) -> MuJoCo standing frame (z-up, facing +x, left +y).
+CANONICAL_TO_ZUP = np.array([[0.0, 0.0, 1.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
+
+MODEL_HELP = (
+    "put SMPL_NEUTRAL.pkl (and SMPL_MALE.pkl, SMPL_FEMALE.pkl for gendered fits) from "
+    "https://smpl.is.tue.mpg.de there, cleaned of chumpy with smplx's tools/clean_ch.py, "
+    "or set body_model.smpl_dir: null to use the embedded stand-in"
+)
+
+
+def canonical_to_zup(points: np.ndarray) -> np.ndarray:
+    """Rotate points (..., 3) from SMPL's canonical frame into the z-up, facing +x frame."""
+    return points @ CANONICAL_TO_ZUP.T
+
+
+@dataclass(frozen=True)
+class RestBody:
+    """A subject's rest (T-pose) body in the canonical frame, from smplx."""
+
+    joints: np.ndarray  # (24, 3)
+    vertices: np.ndarray  # (6890, 3)
+
+    @property
+    def stature_m(self) -> float:
+        """Vertex height span in the canonical (y-up) T-pose: floor to vertex of the head."""
+        return float(np.ptp(self.vertices[:, 1]))
+
+
+class SmplBodyModels:
+    """Loads ``SMPL_{GENDER}.pkl`` from one directory on first use, one model per gender.
+
+    Falls back to the neutral model (with a warning) when a gendered file is absent.
+    """
+
+    def __init__(self, smpl_dir: str | Path) -> None:
+        self.smpl_dir = Path(smpl_dir)
+        if not self.smpl_dir.is_dir():
+            raise BodyModelError(f"SMPL model directory {self.smpl_dir} not found: {MODEL_HELP}")
+        if not (self.smpl_dir / "SMPL_NEUTRAL.pkl").is_file():
+            raise BodyModelError(f"{self.smpl_dir / 'SMPL_NEUTRAL.pkl'} not found: {MODEL_HELP}")
+        self._models: dict[str, object] = {}
+
+    def model_file(self, gender: str) -> Path:
+        path = self.smpl_dir / f"SMPL_{gender.upper()}.pkl"
+        if not path.is_file():
+            log.warning("%s not found; using the neutral SMPL model for %s subjects", path, gender)
+            path = self.smpl_dir / "SMPL_NEUTRAL.pkl"
+        return path
+
+    def get(self, gender: str):
+        """The ``smplx.SMPL`` model for ``gender`` (16 betas when the file has 300 shape components)."""
+        path = self.model_file(gender)
+        key = path.name
+        if key not in self._models:
+            import smplx  # imported lazily: smplx pulls in torch at import time
+
+            try:
+                self._models[key] = smplx.SMPL(model_path=str(path), num_betas=16, batch_size=1).eval()
+            except ModuleNotFoundError as exc:  # e.g. chumpy objects in an original pickle
+                raise DataFormatError(path, f"pickle needs module {exc.name!r}", "clean it with smplx's tools/clean_ch.py") from exc
+            except (pickle.UnpicklingError, EOFError, AttributeError, KeyError, ValueError, TypeError) as exc:
+                raise DataFormatError(path, f"not a usable SMPL model pickle ({type(exc).__name__}: {exc})", MODEL_HELP) from exc
+            log.info("loaded %s (%d betas)", path, self._models[key].num_betas)
+        return self._models[key]
+
+    def _betas(self, model, betas: np.ndarray, n: int) -> torch.Tensor:
+        b = np.zeros(model.num_betas)
+        k = min(model.num_betas, betas.size)
+        b[:k] = betas[:k]
+        return torch.as_tensor(np.repeat(b[None], n, axis=0), dtype=torch.float32)
+
+    @torch.no_grad()
+    def joints(self, motion: BodyMotion, chunk: int = 512) -> np.ndarray:
+        """World positions (N, 24, 3) in metres of the SMPL joints of ``motion`` (z-up for AMASS).
+
+        Hands (joints 22, 23) use zero hand-root rotations, as SMPL has no hand pose in AMASS.
+        """
+        model = self.get(motion.gender)
+        out = []
+        for start in range(0, motion.n_frames, chunk):
+            sl = slice(start, min(start + chunk, motion.n_frames))
+            n = sl.stop - sl.start
+            body_pose = np.zeros((n, 69))
+            body_pose[:, :63] = motion.pose_body[sl]
+            result = model(
+                betas=self._betas(model, motion.betas, n),
+                global_orient=torch.as_tensor(motion.root_orient[sl], dtype=torch.float32),
+                body_pose=torch.as_tensor(body_pose, dtype=torch.float32),
+                transl=torch.as_tensor(motion.trans[sl], dtype=torch.float32),
+            )
+            out.append(result.joints[:, :N_SMPL_JOINTS].numpy().astype(np.float64))
+        return np.concatenate(out)
+
+    @torch.no_grad()
+    def rest_body(self, betas: np.ndarray, gender: str) -> RestBody:
+        """The T-pose body for these betas, canonical frame, zero translation."""
+        model = self.get(gender)
+        result = model(betas=self._betas(model, np.asarray(betas, dtype=float), 1))
+        return RestBody(
+            joints=result.joints[0, :N_SMPL_JOINTS].numpy().astype(np.float64),
+            vertices=result.vertices[0].numpy().astype(np.float64),
+        )

@@ -1,0 +1,186 @@
+"""Rule ``clips``: BABEL-selected, 30 Hz, fixed-length clips with their SMPL joints.
+
+For every BABEL sequence: resolve ``feat_p`` under the AMASS root, load the AMASS file,
+resample to the control rate, pick windows of the configured categories, compute the SMPL
+joints (z-up, metres) through smplx, and write one ``.npz`` per clip plus
+``index.parquet``. A bad sequence is skipped and listed in ``skipped.tsv`` with its reason;
+the run fails only when no valid clip remains.
+"""
+
+from __future__ import annotations
+
+import logging
+import re
+from dataclasses import asdict, dataclass
+from pathlib import Path, PurePosixPath
+
+import numpy as np
+import pandas as pd
+from tqdm import tqdm
+
+from ergorl.body.smpl import SmplBodyModels
+from ergorl.data.amass import load_amass
+from ergorl.data.babel import BabelSequence, load_babel, resolve_feat_p
+from ergorl.data.resample import resample_motion
+from ergorl.data.selection import categories_from_config, frame_actions, frame_mask, select_windows
+from ergorl.errors import DataFormatError, ErgoRLError
+
+log = logging.getLogger(__name__)
+
+SKIPPED_COLUMNS = ["sid", "source", "stage", "reason"]
+DURATION_MISMATCH_S = 0.5  # warn when BABEL's dur and the AMASS file disagree by more
+
+
+@dataclass(frozen=True)
+class ClipSettings:
+    fps: float = 30.0
+    clip_frames: int = 240
+    stride_frames: int = 60
+    min_coverage: float = 0.5
+
+
+@dataclass(frozen=True)
+class Skipped:
+    sid: str
+    source: str
+    stage: str  # "resolve" | "load" | "babel" | "segment"
+    reason: str
+
+
+def subject_id_from_feat_p(feat_p: str) -> str:
+    """``DS/DS/subject/file.npz`` -> ``DS_subject`` (AMASS identifies subjects by folder)."""
+    parts = PurePosixPath(feat_p.replace("\\", "/")).parts
+    dataset, subject = (parts[0], parts[-2]) if len(parts) >= 2 else ("amass", Path(feat_p).stem)
+    return re.sub(r"[^A-Za-z0-9]+", "-", f"{dataset}_{subject}").strip("-").replace("-_", "_")
+
+
+def clip_id_for(feat_p: str, start_frame: int) -> str:
+    stem = PurePosixPath(feat_p.replace("\\", "/")).name
+    stem = stem[: -len("_poses.npz")] if stem.endswith("_poses.npz") else Path(stem).stem
+    stem = re.sub(r"[^A-Za-z0-9]+", "-", stem).strip("-")
+    return f"{subject_id_from_feat_p(feat_p)}__{stem}__f{start_frame:05d}"
+
+
+def _too_short_reasons(seq: BabelSequence, categories, n_frames: int, settings: ClipSettings) -> list[str]:
+    """Why matched label runs gave no clip (logged, listed in skipped.tsv)."""
+    reasons = []
+    for category in categories:
+        mask = frame_mask(seq.labels, category.match, n_frames, settings.fps)
+        if mask.any():
+            reasons.append(
+                f"{category.name}: {mask.sum() / settings.fps:.1f} s of matching labels in a "
+                f"{n_frames / settings.fps:.1f} s sequence give no {settings.clip_frames}-frame window "
+                f"with coverage >= {settings.min_coverage}"
+            )
+    return reasons
+
+
+def build_clips(
+    amass_root: str | Path,
+    babel_dir: str | Path,
+    smpl_dir: str | Path,
+    out_dir: str | Path,
+    categories_spec: dict,
+    settings: ClipSettings,
+    splits: tuple[str, ...] = ("train", "val"),
+) -> pd.DataFrame:
+    """Select, resample and segment clips; write ``index.parquet``, ``skipped.tsv`` and ``data/*.npz``.
+
+    Returns the index. Raises :class:`ErgoRLError` only when no valid clip remains.
+    """
+    out_dir = Path(out_dir)
+    data_dir = out_dir / "data"
+    data_dir.mkdir(parents=True, exist_ok=True)
+    categories = categories_from_config(categories_spec)
+    sequences, babel_failures = load_babel(babel_dir, splits)
+    skipped = [Skipped(sid, "", "babel", reason) for sid, reason in babel_failures]
+    models = SmplBodyModels(smpl_dir)
+    rows = []
+    for seq in tqdm(sequences, desc="clips", unit="seq", mininterval=2.0):
+        try:
+            rows += _clips_of_sequence(seq, amass_root, models, categories, settings, data_dir, skipped)
+        except DataFormatError as exc:
+            log.warning("skipping sequence %s: %s", seq.sid, exc)
+            skipped.append(Skipped(seq.sid, seq.feat_p, "load", str(exc)))
+    index = pd.DataFrame(rows)
+    pd.DataFrame([asdict(s) for s in skipped], columns=SKIPPED_COLUMNS).to_csv(out_dir / "skipped.tsv", sep="\t", index=False)
+    if index.empty:
+        raise ErgoRLError(
+            f"no valid clip from {len(sequences)} BABEL sequences ({len(skipped)} skipped; see {out_dir / 'skipped.tsv'}); "
+            "check data.amass_root, data.babel_dir and selection.categories"
+        )
+    index = index.sort_values("clip_id").reset_index(drop=True)
+    index.to_parquet(out_dir / "index.parquet", index=False)
+    log.info("%d clips from %d sequences (%d skipped entries); per category: %s",
+             len(index), index["source"].nunique(), len(skipped), index["category"].value_counts().to_dict())
+    return index
+
+
+def _clips_of_sequence(seq, amass_root, models, categories, settings, data_dir, skipped) -> list[dict]:
+    path = resolve_feat_p(seq.feat_p, amass_root)
+    if path is None:
+        reason = f"feat_p {seq.feat_p!r} not found under {amass_root} (also tried SMPL-X _stageii and renamed-dataset names)"
+        log.warning("skipping sequence %s: %s", seq.sid, reason)
+        skipped.append(Skipped(seq.sid, seq.feat_p, "resolve", reason))
+        return []
+    motion = load_amass(path)
+    if abs(motion.duration_s - seq.dur) > DURATION_MISMATCH_S:
+        log.warning("%s: BABEL dur %.2f s but the file lasts %.2f s", path, seq.dur, motion.duration_s)
+    motion30 = resample_motion(motion, settings.fps)
+    windows = select_windows(seq.labels, categories, motion30.n_frames, settings.fps,
+                             settings.clip_frames, settings.stride_frames, settings.min_coverage)
+    if not windows:
+        for reason in _too_short_reasons(seq, categories, motion30.n_frames, settings):
+            log.info("sequence %s: %s", seq.sid, reason)
+            skipped.append(Skipped(seq.sid, seq.feat_p, "segment", reason))
+        return []
+    joints = models.joints(motion30)
+    actions = frame_actions(seq.labels, motion30.n_frames, settings.fps)
+    subject_id = subject_id_from_feat_p(seq.feat_p)
+    rows = []
+    for window in windows:
+        sl = slice(window.start_frame, window.start_frame + settings.clip_frames)
+        clip_id = clip_id_for(seq.feat_p, window.start_frame)
+        clip_path = data_dir / f"{clip_id}.npz"
+        np.savez(
+            clip_path,
+            root_orient=motion30.root_orient[sl], pose_body=motion30.pose_body[sl], trans=motion30.trans[sl],
+            joints=joints[sl], betas=motion30.betas, gender=np.array(motion30.gender), fps=np.array(settings.fps),
+            frame_actions=actions[sl], category=np.array(window.category),
+        )
+        rows.append({
+            "clip_id": clip_id, "subject_id": subject_id, "category": window.category, "source": seq.feat_p,
+            "split": seq.split, "start_frame": window.start_frame, "n_frames": settings.clip_frames,
+            "fps": settings.fps, "coverage": window.coverage, "gender": motion.gender, "flavour": motion.flavour,
+            "source_fps": motion.fps, "babel_sid": seq.sid, "amass_path": str(path), "path": str(clip_path),
+        })
+    return rows
+
+
+@dataclass
+class Clip:
+    """One clip as written by :func:`build_clips` (30 Hz, ``clip_frames`` frames)."""
+
+    root_orient: np.ndarray
+    pose_body: np.ndarray
+    trans: np.ndarray
+    joints: np.ndarray  # (T, 24, 3) z-up metres
+    betas: np.ndarray
+    gender: str
+    fps: float
+    frame_actions: np.ndarray
+    category: str
+
+
+def load_clip(path: str | Path) -> Clip:
+    """Read a clip ``.npz`` written by the ``clips`` rule."""
+    path = Path(path)
+    try:
+        with np.load(path, allow_pickle=False) as npz:
+            return Clip(
+                root_orient=npz["root_orient"], pose_body=npz["pose_body"], trans=npz["trans"],
+                joints=npz["joints"], betas=npz["betas"], gender=str(npz["gender"]), fps=float(npz["fps"]),
+                frame_actions=npz["frame_actions"], category=str(npz["category"]),
+            )
+    except (OSError, KeyError, ValueError) as exc:
+        raise DataFormatError(path, f"not a clip file ({exc})", "rerun the clips rule") from exc

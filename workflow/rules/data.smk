@@ -1,0 +1,77 @@
+# Data stage: the embedded stand-in dataset (only when no external paths are configured)
+# and BABEL-selected, 30 Hz, fixed-length clips.
+
+if USE_EMBEDDED_SMPL:
+
+    rule embedded_smpl:
+        """Format-faithful SMPL model pickles that smplx.SMPL loads unmodified."""
+        input:
+            code=package_files("body/smpl_standin"),
+        output:
+            models=smpl_model_files(),
+        params:
+            seed=config["seed"],
+        log:
+            "logs/data/embedded_smpl.log",
+        benchmark:
+            "benchmarks/data/embedded_smpl.tsv"
+        threads: 1
+        resources:
+            mem_mb=2000,
+        script:
+            "../scripts/embedded_smpl.py"
+
+
+if USE_EMBEDDED_DATA:
+
+    rule embedded_dataset:
+        """Procedural construction-like motions written as AMASS (SMPL+H and SMPL-X) and BABEL files."""
+        input:
+            smpl=smpl_model_files(),
+            code=package_files("data/synthetic", "body/smpl"),
+        output:
+            amass=directory(f"{EMBEDDED}/amass"),
+            babel=expand(f"{EMBEDDED}/babel/{{split}}.json", split=["train", "val"]),
+            overrides=f"{EMBEDDED}/subject_overrides.tsv",
+            manifest=f"{EMBEDDED}/manifest.tsv",
+        params:
+            smpl_dir=smpl_dir(),
+            seed=config["seed"],
+            embedded=config["embedded"],
+        log:
+            "logs/data/embedded_dataset.log",
+        benchmark:
+            "benchmarks/data/embedded_dataset.tsv"
+        threads: 2
+        resources:
+            mem_mb=4000,
+        script:
+            "../scripts/embedded_dataset.py"
+
+
+rule clips:
+    """Select BABEL clips of the study's categories, resample to 30 Hz, segment, compute SMPL joints."""
+    input:
+        amass=amass_root(),
+        babel=babel_files(),
+        smpl=smpl_model_files(),
+        code=package_files("data", "body/smpl"),
+    output:
+        index="results/clips/index.parquet",
+        skipped="results/clips/skipped.tsv",
+        data=directory("results/clips/data"),
+    params:
+        smpl_dir=smpl_dir(),
+        babel_dir=babel_dir(),
+        splits=config["data"]["splits"],
+        clips=config["clips"],
+        categories=config["selection"]["categories"],
+    log:
+        "logs/data/clips.log",
+    benchmark:
+        "benchmarks/data/clips.tsv"
+    threads: 2
+    resources:
+        mem_mb=6000,
+    script:
+        "../scripts/clips.py"

@@ -1,0 +1,83 @@
+$schema: "https://json-schema.org/draft/2020-12/schema"
+description: ErgoRL workflow configuration (documented in config/README.md)
+type: object
+additionalProperties: false
+definitions:
+  matcher:
+    type: object
+    additionalProperties: false
+    properties:
+      act_cat: {type: array, items: {type: string}, default: []}
+      labels: {type: array, items: {type: string}, default: []}
+properties:
+  seed: {type: integer, minimum: 0, default: 0}
+  data:
+    type: object
+    additionalProperties: false
+    default: {}
+    properties:
+      amass_root: {type: ["string", "null"], default: null}
+      babel_dir: {type: ["string", "null"], default: null}
+      splits:
+        type: array
+        items: {enum: [train, val]}
+        minItems: 1
+        default: [train, val]
+  body_model:
+    type: object
+    additionalProperties: false
+    default: {}
+    properties:
+      smpl_dir: {type: ["string", "null"], default: null}
+  embedded:
+    type: object
+    additionalProperties: false
+    default: {}
+    properties:
+      n_subjects: {type: integer, minimum: 1, default: 12}
+      sequences_per_activity: {type: integer, minimum: 1, default: 1}
+      distractors_per_subject: {type: integer, minimum: 0, default: 1}
+      duration_s:
+        type: array
+        items: {type: number, exclusiveMinimum: 0}
+        minItems: 2
+        maxItems: 2
+        default: [14.0, 20.0]
+      source_fps:
+        type: array
+        items: {type: number, exclusiveMinimum: 0}
+        minItems: 1
+        default: [120.0, 100.0, 60.0, 59.94, 250.0]
+      smplx_fraction: {type: number, minimum: 0, maximum: 1, default: 0.35}
+      val_fraction: {type: number, minimum: 0, maximum: 1, default: 0.2}
+  clips:
+    type: object
+    additionalProperties: false
+    default: {}
+    properties:
+      fps: {type: number, exclusiveMinimum: 0, default: 30.0}
+      clip_frames: {type: integer, minimum: 2, default: 240}
+      stride_frames: {type: integer, minimum: 1, default: 60}
+      min_coverage: {type: number, exclusiveMinimum: 0, maximum: 1, default: 0.5}
+  selection:
+    type: object
+    additionalProperties: false
+    default: {}
+    properties:
+      categories:
+        type: object
+        minProperties: 1
+        additionalProperties:
+          type: object
+          additionalProperties: false
+          properties:
+            act_cat: {type: array, items: {type: string}, default: []}
+            labels: {type: array, items: {type: string}, default: []}
+            must_include: {$ref: "#/definitions/matcher"}
+  subjects:
+    type: object
+    additionalProperties: false
+    default: {}
+    properties:
+      overrides_tsv: {type: ["string", "null"], default: null}
+required: [selection]

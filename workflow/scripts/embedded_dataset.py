@@ -1,0 +1,14 @@
+"""Rule embedded_dataset: generate the AMASS/BABEL stand-in dataset."""
+from ergorl.data.synthetic.dataset import EmbeddedSettings, write_embedded_dataset
+from ergorl.jobs import workflow_job
+
+with workflow_job(snakemake.log[0], snakemake.threads):
+    write_embedded_dataset(
+        amass_root=snakemake.output.amass,
+        babel_dir=str(snakemake.output.babel[0]).rsplit("/", 1)[0],
+        overrides_tsv=snakemake.output.overrides,
+        manifest_tsv=snakemake.output.manifest,
+        smpl_dir=snakemake.params.smpl_dir,
+        settings=EmbeddedSettings.from_config(snakemake.params.embedded),
+        seed=snakemake.params.seed,
+    )
