@@ -16,19 +16,12 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from ergorl.body.skeleton import N_SMPL_JOINTS, SMPL_JOINT_NAMES, SMPL_PARENTS  # noqa: F401 (re-exported)
 from ergorl.errors import BodyModelError, DataFormatError
 from ergorl.data.records import BodyMotion
 
 log = logging.getLogger(__name__)
 
-N_SMPL_JOINTS = 24
-SMPL_JOINT_NAMES = (
-    "pelvis", "left_hip", "right_hip", "spine1", "left_knee", "right_knee", "spine2",
-    "left_ankle", "right_ankle", "spine3", "left_foot", "right_foot", "neck", "left_collar",
-    "right_collar", "head", "left_shoulder", "right_shoulder", "left_elbow", "right_elbow",
-    "left_wrist", "right_wrist", "left_hand", "right_hand",
-)
-SMPL_PARENTS = (-1, 0, 0, 0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 9, 9, 12, 13, 14, 16, 17, 18, 19, 20, 21)
 # Canonical (y-up, facing +z, left +x) -> MuJoCo standing frame (z-up, facing +x, left +y).
 CANONICAL_TO_ZUP = np.array([[0.0, 0.0, 1.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
 

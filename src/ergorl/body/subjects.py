@@ -14,13 +14,13 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from ergorl.body.smpl import SMPL_JOINT_NAMES, RestBody, SmplBodyModels
+from ergorl.body.skeleton import JOINT_INDEX as J
+from ergorl.body.smpl import RestBody, SmplBodyModels
 from ergorl.data.clips import load_clip
 from ergorl.errors import DataFormatError
 
 log = logging.getLogger(__name__)
 
-J = {name: i for i, name in enumerate(SMPL_JOINT_NAMES)}
 # Bilateral segments (proximal, distal joint), averaged over left and right.
 SEGMENTS = {
     "upper_arm_m": ("shoulder", "elbow"),
@@ -110,7 +110,11 @@ def read_overrides(path: str | Path) -> pd.DataFrame:
     unknown = set(table.columns) - OVERRIDABLE - {"subject_id"}
     if unknown:
         raise DataFormatError(path, f"unknown columns {sorted(unknown)}", f"allowed: {sorted(OVERRIDABLE)}")
-    for column in set(table.columns) - {"subject_id", "gender"}:
+    if "gender" in table.columns:
+        bad = sorted(set(table["gender"].dropna()) - {"male", "female", "neutral"})
+        if bad:
+            raise DataFormatError(path, f"column 'gender' has values {bad}", "use male, female or neutral")
+    for column in sorted(set(table.columns) - {"subject_id", "gender"}):
         values = pd.to_numeric(table[column], errors="coerce")
         bad = table.loc[values.isna() & table[column].notna(), "subject_id"].tolist()
         if bad or (values <= 0).any():

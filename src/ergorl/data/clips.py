@@ -51,14 +51,17 @@ def subject_id_from_feat_p(feat_p: str) -> str:
     """``DS/DS/subject/file.npz`` -> ``DS_subject`` (AMASS identifies subjects by folder)."""
     parts = PurePosixPath(feat_p.replace("\\", "/")).parts
     dataset, subject = (parts[0], parts[-2]) if len(parts) >= 2 else ("amass", Path(feat_p).stem)
-    return re.sub(r"[^A-Za-z0-9]+", "-", f"{dataset}_{subject}").strip("-").replace("-_", "_")
+    return "_".join(_slug(part) for part in (dataset, subject))
+
+
+def _slug(text: str) -> str:
+    return re.sub(r"[^A-Za-z0-9_]+", "-", text).strip("-")
 
 
 def clip_id_for(feat_p: str, start_frame: int) -> str:
     stem = PurePosixPath(feat_p.replace("\\", "/")).name
     stem = stem[: -len("_poses.npz")] if stem.endswith("_poses.npz") else Path(stem).stem
-    stem = re.sub(r"[^A-Za-z0-9]+", "-", stem).strip("-")
-    return f"{subject_id_from_feat_p(feat_p)}__{stem}__f{start_frame:05d}"
+    return f"{subject_id_from_feat_p(feat_p)}__{_slug(stem)}__f{start_frame:05d}"
 
 
 def _too_short_reasons(seq: BabelSequence, categories, n_frames: int, settings: ClipSettings) -> list[str]:

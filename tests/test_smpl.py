@@ -1,0 +1,91 @@
+"""SMPL joints through smplx.SMPL on the embedded model, and body-model errors."""
+
+from __future__ import annotations
+
+import pickle
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from ergorl.body.skeleton import JOINT_INDEX as J
+from ergorl.body.smpl import SmplBodyModels, canonical_to_zup
+from ergorl.data.records import BodyMotion
+from ergorl.errors import BodyModelError, DataFormatError
+
+
+def motion(n=4, root=(np.pi / 2, 0, 0), betas=None, gender="male"):
+    return BodyMotion(root_orient=np.tile(root, (n, 1)), pose_body=np.zeros((n, 63)), trans=np.zeros((n, 3)),
+                      betas=np.zeros(16) if betas is None else betas, gender=gender, fps=30.0, source=Path("x"),
+                      flavour="smplh")
+
+
+def test_standing_amass_pose_is_z_up(smpl_dir):
+    joints = SmplBodyModels(smpl_dir).joints(motion())
+    assert joints.shape == (4, 24, 3)
+    head, ankle = joints[0, J["head"]], joints[0, J["left_ankle"]]
+    assert head[2] - ankle[2] > 1.2  # z is up in AMASS's world
+    assert abs(head[1] - ankle[1]) < 0.15
+
+
+def test_trans_moves_every_joint(smpl_dir):
+    models = SmplBodyModels(smpl_dir)
+    m = motion()
+    m.trans[:] = [1.0, -2.0, 0.5]
+    np.testing.assert_allclose(models.joints(m) - models.joints(motion()), np.broadcast_to([1.0, -2.0, 0.5], (4, 24, 3)), atol=1e-5)
+
+
+def test_sixteen_betas_change_the_skeleton(smpl_dir):
+    models = SmplBodyModels(smpl_dir)
+    assert models.get("neutral").num_betas == 16
+    tall, short = np.zeros(16), np.zeros(16)
+    tall[0], short[0] = 2.0, -2.0
+    height = lambda b: np.ptp(models.rest_body(b, "neutral").joints[:, 1])  # noqa: E731
+    assert height(tall) - height(short) > 0.15
+    last = np.zeros(16)
+    last[15] = 3.0
+    assert not np.allclose(models.rest_body(last, "neutral").vertices, models.rest_body(np.zeros(16), "neutral").vertices)
+
+
+def test_canonical_to_zup_faces_plus_x():
+    # canonical: y up, facing +z, left +x  ->  z up, facing +x, left +y
+    np.testing.assert_allclose(canonical_to_zup(np.array([[0, 1, 0], [0, 0, 1], [1, 0, 0]])), np.eye(3)[[2, 0, 1]])
+
+
+def test_gendered_file_missing_falls_back_to_neutral(smpl_dir, tmp_path, caplog):
+    shutil.copy(smpl_dir / "SMPL_NEUTRAL.pkl", tmp_path / "SMPL_NEUTRAL.pkl")
+    models = SmplBodyModels(tmp_path)
+    assert models.model_file("female").name == "SMPL_NEUTRAL.pkl"
+    assert "SMPL_FEMALE.pkl not found" in caplog.text
+
+
+def test_missing_directory_says_what_to_put_there(tmp_path):
+    with pytest.raises(BodyModelError, match="SMPL_NEUTRAL.pkl.*smpl.is.tue.mpg.de"):
+        SmplBodyModels(tmp_path / "nowhere")
+    (tmp_path / "empty").mkdir()
+    with pytest.raises(BodyModelError, match="SMPL_NEUTRAL.pkl not found"):
+        SmplBodyModels(tmp_path / "empty")
+
+
+def test_unreadable_pickle(tmp_path):
+    (tmp_path / "SMPL_NEUTRAL.pkl").write_bytes(b"not a pickle")
+    with pytest.raises(DataFormatError, match="SMPL_NEUTRAL.pkl: not a usable SMPL model pickle"):
+        SmplBodyModels(tmp_path).get("neutral")
+
+
+def test_pickle_missing_a_key(tmp_path, smpl_dir):
+    with open(smpl_dir / "SMPL_NEUTRAL.pkl", "rb") as f:
+        data = pickle.load(f)
+    del data["J_regressor"]
+    with open(tmp_path / "SMPL_NEUTRAL.pkl", "wb") as f:
+        pickle.dump(data, f)
+    with pytest.raises(DataFormatError, match="J_regressor"):
+        SmplBodyModels(tmp_path).get("neutral")
+
+
+def test_chumpy_pickle_names_the_fix(tmp_path):
+    # A pickle that references a module that is not installed, as original SMPL files do with chumpy.
+    (tmp_path / "SMPL_NEUTRAL.pkl").write_bytes(b"\x80\x02cchumpy.ch\nCh\nq\x00)\x81q\x01.")
+    with pytest.raises(DataFormatError, match="clean_ch.py"):
+        SmplBodyModels(tmp_path).get("neutral")

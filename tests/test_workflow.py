@@ -1,0 +1,76 @@
+"""End-to-end: the Snakemake workflow on config/smoke.yaml in a scratch directory."""
+
+from __future__ import annotations
+
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+REPO = Path(__file__).resolve().parents[1]
+SNAKEMAKE = str(Path(sys.executable).parent / "snakemake")
+
+
+def snakemake(workdir: Path, *args: str, check: bool = True) -> subprocess.CompletedProcess:
+    cmd = [SNAKEMAKE, "-s", str(REPO / "Snakefile"), "--cores", "2",
+           "--workflow-profile", str(REPO / "profiles" / "default"), *args]
+    result = subprocess.run(cmd, capture_output=True, text=True, cwd=workdir)
+    if check and result.returncode != 0:
+        raise AssertionError(f"snakemake failed ({result.returncode}):\n{result.stdout[-4000:]}\n{result.stderr[-6000:]}")
+    return result
+
+
+@pytest.fixture(scope="module")
+def workdir(tmp_path_factory) -> Path:
+    work = tmp_path_factory.mktemp("workflow")
+    shutil.copytree(REPO / "config", work / "config")
+    return work
+
+
+@pytest.mark.slow
+def test_smoke_workflow_builds_clips_and_subjects(workdir):
+    snakemake(workdir, "--configfile", "config/smoke.yaml", "all")
+    index = pd.read_parquet(workdir / "results/clips/index.parquet")
+    for column in ("clip_id", "subject_id", "category", "source", "split", "start_frame", "n_frames", "fps"):
+        assert column in index.columns
+    assert (index.n_frames == 240).all() and (index.fps == 30).all()
+    assert {"stoop_bend", "crouch", "reach", "overhead", "turning_locomotion"} <= set(index.category)
+    assert set(index.flavour) == {"smplh", "smplx"}
+    manifest = pd.read_csv(workdir / "results/data/manifest.tsv", sep="\t")
+    distractor_sources = set(manifest.loc[manifest.activity.isin(["wave", "jump", "sit_down"]), "feat_p"])
+    assert distractor_sources and not distractor_sources & set(index.source)
+    skipped = pd.read_csv(workdir / "results/clips/skipped.tsv", sep="\t")
+    assert "resolve" in set(skipped.stage)  # the embedded BABEL entry without a file
+    subjects = pd.read_parquet(workdir / "results/subjects/subjects.parquet")
+    assert set(subjects.subject_id) == set(index.subject_id)
+    assert subjects.stature_m.between(1.4, 2.0).all() and subjects.mass_kg.between(40, 130).all()
+    for rel in ("results/data/body_models/smpl/SMPL_NEUTRAL.pkl", "results/data/babel/train.json",
+                "logs/data/clips.log", "benchmarks/data/clips.tsv"):
+        assert (workdir / rel).is_file(), rel
+
+
+@pytest.mark.slow
+def test_rerun_is_a_no_op_and_deterministic(workdir):
+    before = pd.read_parquet(workdir / "results/clips/index.parquet")
+    result = snakemake(workdir, "--configfile", "config/smoke.yaml", "all", "-n")
+    assert "Nothing to be done" in result.stdout + result.stderr
+    first = np.load(before.path.iloc[0].replace("results/", str(workdir / "results") + "/", 1)
+                    if not Path(before.path.iloc[0]).is_absolute() else before.path.iloc[0])
+    assert first["joints"].shape == (240, 24, 3)
+
+
+def test_config_errors_name_the_key(tmp_path):
+    shutil.copytree(REPO / "config", tmp_path / "config")
+    (tmp_path / "bad.yaml").write_text("clips:\n  stride_frames: fast\n")
+    result = snakemake(tmp_path, "--configfile", "bad.yaml", "-n", check=False)
+    assert result.returncode != 0 and "stride_frames" in result.stderr + result.stdout
+    (tmp_path / "half.yaml").write_text(f"data:\n  amass_root: {tmp_path}\n")
+    result = snakemake(tmp_path, "--configfile", "half.yaml", "-n", check=False)
+    assert result.returncode != 0 and "data.babel_dir is null" in result.stderr + result.stdout
+    (tmp_path / "nosmpl.yaml").write_text("body_model:\n  smpl_dir: /nonexistent/smpl\n")
+    result = snakemake(tmp_path, "--configfile", "nosmpl.yaml", "-n", check=False)
+    assert result.returncode != 0 and "SMPL_NEUTRAL.pkl" in result.stderr + result.stdout
