@@ -1,0 +1,136 @@
+"""PD gain sets of the AMP humanoid and their per-subject scaling.
+
+Base sets (per joint group, for the 48.9 kg / 1.61 m reference body), from
+``../shared/reference/humanoid.md`` section 1c:
+
+* ``"ase"``: ``nv-tlabs/ASE`` ``ase/data/assets/mjcf/amp_humanoid.xml`` (commit ``28952a3``).
+  The default: it is the set that lets the reference body stand on all-zero targets.
+* ``"isaacgymenvs"``: ``isaac-sim/IsaacGymEnvs`` ``assets/mjcf/amp_humanoid.xml`` (``aeed298``),
+  the best-supported guess at Isaac Lab's (unconfirmed) USD gains; its ankles (2 x 200 N m/rad)
+  are weaker than the gravity stiffness m g h ~ 417 N m/rad, so the body falls.
+
+``kp`` is the position-actuator stiffness (N m/rad), ``kd`` the joint damping (N m s/rad),
+``armature`` the joint armature (kg m^2) and ``torque_limit`` the actuator forcerange (N m; the
+MJCF motor ``gear``, which the Isaac code reads as ``motor_efforts``).
+
+Scaling to a subject of mass m and height scale h (both relative to the reference body)::
+
+    kp           = kp_ref           * (m/m_ref) * (h/h_ref)          gravity torque m g h
+    kd           = kd_ref           * (m/m_ref) * (h/h_ref)**1.5     same damping ratio:
+                                                                      kd / 2 sqrt(kp I), I ~ m h^2
+    armature     = armature_ref     * (m/m_ref) * (h/h_ref)**2       inertia m h^2
+    torque_limit = torque_limit_ref * (m/m_ref) * (h/h_ref) * sigma  sigma: strength modulation
+
+``sigma`` (strength) modulates the torque limits only; see :func:`strength_modulation`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from types import MappingProxyType
+from collections.abc import Mapping
+
+JOINT_GROUPS: tuple[str, ...] = ("abdomen", "neck", "shoulder", "elbow", "hip", "knee", "ankle")
+
+
+@dataclass(frozen=True)
+class JointGains:
+    """PD gains and limits of one joint group (applies to each of its hinges)."""
+
+    kp: float
+    kd: float
+    armature: float
+    torque_limit: float
+
+    def scaled(self, scale: "GainScale") -> "JointGains":
+        """These gains scaled to another body."""
+        return JointGains(kp=self.kp * scale.kp, kd=self.kd * scale.kd,
+                          armature=self.armature * scale.armature,
+                          torque_limit=self.torque_limit * scale.torque_limit)
+
+
+def _gain_table(rows: Mapping[str, tuple[float, float, float, float]]) -> Mapping[str, JointGains]:
+    assert tuple(rows) == JOINT_GROUPS, "a gain table must list every joint group in order"
+    return MappingProxyType({group: JointGains(*values) for group, values in rows.items()})
+
+
+# (kp, kd, armature, torque limit) per group; humanoid.md section 1c.
+ASE_GAINS = _gain_table({
+    "abdomen": (1000.0, 100.0, 0.02, 200.0),
+    "neck": (100.0, 10.0, 0.01, 50.0),
+    "shoulder": (400.0, 40.0, 0.02, 100.0),
+    "elbow": (300.0, 30.0, 0.01, 70.0),
+    "hip": (500.0, 50.0, 0.02, 200.0),
+    "knee": (500.0, 50.0, 0.02, 150.0),
+    "ankle": (400.0, 40.0, 0.01, 90.0),
+})
+ISAACGYMENVS_GAINS = _gain_table({
+    "abdomen": (600.0, 60.0, 0.025, 125.0),
+    "neck": (50.0, 5.0, 0.017, 20.0),
+    "shoulder": (200.0, 20.0, 0.02, 70.0),
+    "elbow": (150.0, 15.0, 0.015, 60.0),
+    "hip": (300.0, 30.0, 0.02, 125.0),
+    "knee": (300.0, 30.0, 0.02, 100.0),
+    "ankle": (200.0, 20.0, 0.01, 50.0),
+})
+GAIN_SETS: Mapping[str, Mapping[str, JointGains]] = MappingProxyType(
+    {"ase": ASE_GAINS, "isaacgymenvs": ISAACGYMENVS_GAINS})
+DEFAULT_GAIN_SET = "ase"
+
+# Strength index (1.0 = reference male of 75 kg) follows ergorl.body.subjects: sex factor times
+# (mass / 75 kg)^(2/3) (muscle cross-section ~ mass^(2/3)). The reference body (48.9 kg, a male
+# CMU-mocap humanoid) is taken as a male of its mass: (48.9 / 75)^(2/3) = 0.752.
+STRENGTH_REFERENCE_MASS_KG = 75.0
+STRENGTH_MASS_EXPONENT = 2.0 / 3.0
+# Bounds of the strength modulation, so that a very weak or strong index cannot make the body
+# unable to stand or give it torque limits far above the base set's proportions.
+STRENGTH_MODULATION_BOUNDS = (0.5, 1.5)
+
+
+def expected_strength_index(mass_kg: float) -> float:
+    """Strength index of a male of this mass (the allometric norm of ergorl.body.subjects)."""
+    return (mass_kg / STRENGTH_REFERENCE_MASS_KG) ** STRENGTH_MASS_EXPONENT
+
+
+def strength_modulation(strength_index: float | None, mass_kg: float) -> float:
+    """Torque-limit factor ``sigma`` of a subject, relative to the reference body.
+
+    Torque limits already grow with m g h, so the strength index enters only through its ratio
+    to what a reference-proportioned (male) body of the same mass would have:
+    ``sigma = (s / s_ref) / (m / m_ref)^(2/3) = s / expected_strength_index(m)``. Without
+    this normalisation mass would be counted twice. With the default indices of
+    ergorl.body.subjects, sigma is the sex factor (male 1.0, neutral 0.83, female 0.67).
+    ``None`` (no index) gives 1.
+    """
+    if strength_index is None:
+        return 1.0
+    low, high = STRENGTH_MODULATION_BOUNDS
+    return min(max(strength_index / expected_strength_index(mass_kg), low), high)
+
+
+@dataclass(frozen=True)
+class GainScale:
+    """Multipliers that carry the reference body's gains over to a subject."""
+
+    kp: float
+    kd: float
+    armature: float
+    torque_limit: float
+
+    @classmethod
+    def for_body(cls, mass_ratio: float, height_ratio: float, strength: float = 1.0) -> "GainScale":
+        """Scale for a body ``mass_ratio`` times as heavy and ``height_ratio`` times as tall."""
+        gravity = mass_ratio * height_ratio  # gravity torque scale m g h
+        return cls(kp=gravity, kd=mass_ratio * height_ratio**1.5,
+                   armature=mass_ratio * height_ratio**2, torque_limit=gravity * strength)
+
+
+UNIT_SCALE = GainScale(1.0, 1.0, 1.0, 1.0)
+
+
+def gain_set(name: str) -> Mapping[str, JointGains]:
+    """A base gain set by name (``"ase"`` or ``"isaacgymenvs"``)."""
+    try:
+        return GAIN_SETS[name]
+    except KeyError:
+        raise ValueError(f"unknown gain set {name!r}; choose one of {sorted(GAIN_SETS)}") from None

@@ -1,0 +1,288 @@
+"""The MjSpec AMP humanoid: structure, reference numbers, scaling, flexion signs, PD stability."""
+
+from __future__ import annotations
+
+import math
+
+import mujoco
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from ergorl.errors import ConfigError
+from ergorl.sim import humanoid as H
+from ergorl.sim.gains import ASE_GAINS, GainScale, strength_modulation
+
+# (stature m, mass kg, gender): the sweep of the brief, lightest female to heaviest male.
+SWEEP = [(1.55, 50.0, "female"), (1.65, 60.0, "neutral"), (1.75, 75.0, "male"),
+         (1.85, 90.0, "male"), (1.95, 100.0, "male")]
+HEAVIEST = SWEEP[-1]
+
+
+@pytest.fixture(scope="module")
+def reference() -> mujoco.MjModel:
+    return H.build_humanoid().compile()
+
+
+@pytest.fixture(scope="module")
+def subjects() -> dict[tuple, dict]:
+    return {key: H.synthetic_subject(*key) for key in SWEEP}
+
+
+def names(model: mujoco.MjModel, kind: str, n: int) -> list[str]:
+    return [getattr(model, kind)(i).name for i in range(n)]
+
+
+def world_pos(model: mujoco.MjModel, hinges: dict[str, float], body: str, local=(0.0, 0.0, 0.0)) -> np.ndarray:
+    """World position of a point of ``body`` with the given hinge angles (others zero)."""
+    data = mujoco.MjData(model)
+    data.qpos[:] = H.stand_qpos(model)
+    for name, angle in hinges.items():
+        data.qpos[model.joint(name).qposadr[0]] = angle
+    mujoco.mj_kinematics(model, data)
+    b = model.body(body).id
+    return data.xpos[b] + data.xmat[b].reshape(3, 3) @ np.asarray(local)
+
+
+# ----------------------------------------------------------------------------------- structure
+
+
+def test_structure(reference):
+    m = reference
+    assert (m.nq, m.nv, m.nu, m.nbody) == (35, 34, 28, 16)
+    assert names(m, "body", m.nbody)[1:] == list(H.BODY_NAMES)
+    assert names(m, "joint", m.njnt) == ["root", *H.JOINT_NAMES]
+    assert names(m, "actuator", m.nu) == list(H.JOINT_NAMES)
+    assert len(H.JOINT_NAMES) == 28 and H.JOINT_NAMES[:3] == ("abdomen_x", "abdomen_y", "abdomen_z")
+    assert m.joint("root").type == mujoco.mjtJoint.mjJNT_FREE
+    assert all(m.jnt_type[1:] == mujoco.mjtJoint.mjJNT_HINGE) and all(m.jnt_limited[1:])
+    # one actuator per hinge, acting on the hinge of its name, qpos order
+    assert [m.joint(int(j)).name for j in m.actuator_trnid[:, 0]] == list(H.JOINT_NAMES)
+    assert list(m.jnt_qposadr[1:]) == list(range(7, 35))
+    for site in (*H.KEY_SITES, H.L5S1_SITE):
+        assert m.site(site).id >= 0
+    assert m.site_bodyid[m.site(H.L5S1_SITE).id] == m.body("torso").id
+    for sole in H.SOLE_GEOMS:
+        assert m.geom(sole).type == mujoco.mjtGeom.mjGEOM_BOX
+    floor = m.geom(H.FLOOR_GEOM)
+    assert floor.type == mujoco.mjtGeom.mjGEOM_PLANE and floor.condim == 3 and floor.friction[0] == 1.0
+    assert all(m.geom_condim == 3)
+    assert m.opt.timestep == pytest.approx(1 / 120) and m.opt.integrator == mujoco.mjtIntegrator.mjINT_IMPLICITFAST
+    assert tuple(m.opt.gravity) == (0.0, 0.0, -9.81)
+
+
+def test_ranges_and_ctrlrange_match_the_table(reference):
+    m = reference
+    table_rad = np.radians([H.REFERENCE_RANGES_DEG[n] for n in H.JOINT_NAMES])
+    np.testing.assert_allclose(m.jnt_range[1:], table_rad, atol=1e-12)
+    np.testing.assert_allclose(m.actuator_ctrlrange, m.jnt_range[1:], atol=1e-12)
+    assert tuple(np.degrees(m.joint("left_shoulder_x").range)) == pytest.approx((-45, 180))
+    assert tuple(np.degrees(m.joint("left_hip_z").range)) == pytest.approx((-35, 60))
+    assert tuple(np.degrees(m.joint("right_knee").range)) == pytest.approx((0, 160))
+
+
+def test_pd_is_position_kp_with_joint_damping(reference):
+    m = reference
+    for i, name in enumerate(H.JOINT_NAMES):
+        group = next(g for g in ASE_GAINS if g in name)
+        gains = ASE_GAINS[group]
+        dof = m.joint(name).dofadr[0]
+        assert m.actuator_gainprm[i, 0] == gains.kp and m.actuator_biasprm[i, 1] == -gains.kp
+        assert m.actuator_biasprm[i, 2] == 0.0  # no kv: damping is implicit on the joint
+        assert m.dof_damping[dof] == gains.kd and m.dof_armature[dof] == gains.armature
+        assert tuple(m.actuator_forcerange[i]) == (-gains.torque_limit, gains.torque_limit)
+        assert m.actuator_forcelimited[i] and m.actuator_ctrllimited[i]
+
+
+# ------------------------------------------------------------------------------ reference body
+
+
+def test_reference_mass_height_and_stand_pose(reference):
+    m = reference
+    assert m.body_subtreemass[1] == pytest.approx(48.9, rel=0.03)
+    assert m.body_subtreemass[1] == pytest.approx(H.reference_mass_kg(), abs=1e-9)
+    assert H.standing_height(m) == pytest.approx(1.61, rel=0.03)
+    qpos = H.stand_qpos(m)
+    assert qpos[2] == pytest.approx(0.8814, abs=1e-3)  # humanoid.md 1a
+    assert np.all(qpos[7:] == 0) and tuple(qpos[3:7]) == (1, 0, 0, 0)
+    data = mujoco.MjData(m)
+    data.qpos[:] = qpos
+    mujoco.mj_kinematics(m, data)
+    lowest = min(H._geom_z_extent(m, data, m.geom(s).id)[0] for s in H.SOLE_GEOMS)
+    assert lowest == pytest.approx(0.0, abs=1e-12)
+
+
+@pytest.mark.parametrize("gains", ["ase"])
+def test_reference_stands_with_ase_gains(gains):
+    result = H.simulate_standing(H.build_humanoid(gains=gains).compile())
+    assert result.pelvis_drop_m < 0.03 and result.horizontal_drift_m < 0.02
+    assert result.non_foot_floor_contacts == 0 and result.max_final_joint_speed < 0.05
+    assert result.floor_force_n == pytest.approx(result.weight_n, rel=1e-3)
+
+
+def test_isaacgymenvs_gains_fall():
+    """humanoid.md 1c: the IsaacGymEnvs ankles (2 x 200 N m/rad) are below m g h ~ 417."""
+    result = H.simulate_standing(H.build_humanoid(gains="isaacgymenvs").compile())
+    assert result.pelvis_drop_m > 0.3
+
+
+# ------------------------------------------------------------------------------------ subjects
+
+
+@pytest.mark.parametrize("key", SWEEP, ids=lambda k: f"{k[1]:.0f}kg_{k[0]}m")
+def test_subject_stands_still(subjects, key):
+    model = H.build_humanoid(subjects[key]).compile()
+    result = H.simulate_standing(model, steps=600)
+    assert result.pelvis_drop_m < 0.03
+    assert result.horizontal_drift_m < 0.02
+    assert result.non_foot_floor_contacts == 0
+    assert result.max_final_joint_speed < 0.05
+
+
+@pytest.mark.parametrize("key", SWEEP, ids=lambda k: f"{k[1]:.0f}kg_{k[0]}m")
+def test_subject_mass_and_stature(subjects, key):
+    subject = subjects[key]
+    model = H.build_humanoid(subject).compile()
+    assert model.body_subtreemass[1] == pytest.approx(subject["mass_kg"], abs=1e-6)
+    fractions = H.mass_fractions(subject["gender"])
+    for body, fraction in fractions.items():
+        assert model.body(body).mass[0] == pytest.approx(fraction * subject["mass_kg"], rel=1e-9)
+    # Stature follows the segments: sole-to-ankle, shank, thigh, trunk, neck-to-crown.
+    ratios = H.length_ratios(subject)
+    sole_to_ankle, neck_to_crown = 0.0225 + 0.0275, 0.175 + 0.095
+    expected = (ratios["foot"] * sole_to_ankle + subject["shank_m"] + subject["thigh_m"]
+                + subject["trunk_m"] + ratios["neck_head"] * neck_to_crown)
+    assert H.standing_height(model) == pytest.approx(expected, abs=1e-9)
+    assert H.standing_height(model) == pytest.approx(subject["stature_m"], rel=0.03)
+
+
+def test_subject_offsets_are_its_segment_lengths(subjects):
+    subject = subjects[HEAVIEST]
+    m = H.build_humanoid(subject).compile()
+    data = mujoco.MjData(m)
+    data.qpos[:] = H.stand_qpos(m)
+    mujoco.mj_kinematics(m, data)
+
+    def dist(a: str, b: str) -> float:
+        return float(np.linalg.norm(data.xpos[m.body(a).id] - data.xpos[m.body(b).id]))
+
+    for side in H.SIDES:
+        assert dist(f"{side}_upper_arm", f"{side}_lower_arm") == pytest.approx(subject["upper_arm_m"])
+        assert dist(f"{side}_lower_arm", f"{side}_hand") == pytest.approx(subject["forearm_m"])
+        assert dist(f"{side}_thigh", f"{side}_shin") == pytest.approx(subject["thigh_m"])
+        assert dist(f"{side}_shin", f"{side}_foot") == pytest.approx(subject["shank_m"])
+    assert dist("pelvis", "head") == pytest.approx(subject["trunk_m"])
+    assert dist("left_thigh", "right_thigh") == pytest.approx(subject["hip_width_m"])
+    assert abs(data.xpos[m.body("left_upper_arm").id, 1] - data.xpos[m.body("right_upper_arm").id, 1]) \
+        == pytest.approx(subject["shoulder_width_m"])
+
+
+def test_rom_narrows_the_right_end(subjects):
+    subject = dict(subjects[(1.75, 75.0, "male")])
+    subject.update(rom_hip_flexion_deg=100.0, rom_knee_flexion_deg=120.0, rom_shoulder_abduction_deg=150.0,
+                   rom_trunk_extension_deg=20.0, rom_ankle_dorsiflexion_deg=15.0, rom_trunk_rotation_deg=30.0)
+    ranges = H.narrowed_ranges_deg(subject)
+    assert ranges["right_hip_y"] == (-100.0, min(60.0, subject["rom_hip_extension_deg"]))
+    assert ranges["left_hip_y"][0] == -100.0
+    assert ranges["right_knee"] == (0.0, 120.0) and ranges["left_knee"] == (0.0, 120.0)
+    assert ranges["right_shoulder_x"] == (-150.0, 45.0) and ranges["left_shoulder_x"] == (-45.0, 150.0)
+    assert ranges["abdomen_y"] == (-20.0, min(90.0, subject["rom_trunk_flexion_deg"]))
+    assert ranges["abdomen_z"] == (-30.0, 30.0)
+    assert ranges["right_ankle_y"][0] == -15.0
+    model = H.build_humanoid(subject).compile()
+    np.testing.assert_allclose(np.degrees(model.joint("right_hip_y").range), ranges["right_hip_y"])
+    np.testing.assert_allclose(model.actuator_ctrlrange, model.jnt_range[1:])
+
+
+def test_gain_scaling_formulas(subjects):
+    subject = subjects[HEAVIEST]
+    params = H.humanoid_parameters(subject)
+    m_ratio = subject["mass_kg"] / H.reference_mass_kg()
+    h_ratio = H.height_ratio(H.length_ratios(subject))
+    sigma = strength_modulation(subject["strength_index"], subject["mass_kg"])
+    assert sigma == pytest.approx(1.0)  # default male index: no modulation beyond size
+    assert params.gain_scale == GainScale(m_ratio * h_ratio, m_ratio * h_ratio**1.5, m_ratio * h_ratio**2,
+                                          m_ratio * h_ratio * sigma)
+    assert params.gains["right_ankle_y"].kp == pytest.approx(400.0 * m_ratio * h_ratio)
+    female = H.humanoid_parameters(subjects[(1.55, 50.0, "female")])
+    assert female.gain_scale.torque_limit == pytest.approx(0.67 * female.gain_scale.kp)
+
+
+@settings(max_examples=15, deadline=None)
+@given(stature=st.floats(1.5, 1.95), mass=st.floats(50.0, 100.0), gender=st.sampled_from(["male", "female", "neutral"]))
+def test_any_subject_compiles_with_exact_mass(subjects, stature, mass, gender):
+    subject = H.synthetic_subject(stature, mass, gender)
+    model = H.build_humanoid(subject).compile()
+    assert model.body_subtreemass[1] == pytest.approx(mass, abs=1e-6)
+    assert np.all(model.jnt_range[1:, 0] <= 0) and np.all(model.jnt_range[1:, 1] >= 0)
+    table = np.radians([H.REFERENCE_RANGES_DEG[n] for n in H.JOINT_NAMES])
+    assert np.all(model.jnt_range[1:, 0] >= table[:, 0] - 1e-12) and np.all(model.jnt_range[1:, 1] <= table[:, 1] + 1e-12)
+
+
+def test_bad_subject_is_refused(subjects):
+    subject = dict(subjects[HEAVIEST])
+    del subject["thigh_m"]
+    with pytest.raises(ConfigError, match="thigh_m"):
+        H.build_humanoid(subject)
+    with pytest.raises(ConfigError, match="mass_kg"):
+        H.build_humanoid({**subjects[HEAVIEST], "mass_kg": -1.0})
+    with pytest.raises(ValueError, match="gain set"):
+        H.build_humanoid(gains="bogus")
+
+
+# ------------------------------------------------------------------------------------ MJCF file
+
+
+@pytest.mark.parametrize("which", ["reference", "heaviest"])
+def test_written_xml_reloads(tmp_path, subjects, which):
+    subject = None if which == "reference" else subjects[HEAVIEST]
+    path = H.write_humanoid_xml(subject, tmp_path / "humanoid.xml")
+    loaded = mujoco.MjModel.from_xml_path(str(path))
+    built = H.build_humanoid(subject).compile()
+    assert (loaded.nq, loaded.nv, loaded.nu, loaded.nbody) == (built.nq, built.nv, built.nu, built.nbody)
+    np.testing.assert_array_equal(loaded.body_mass, built.body_mass)
+    np.testing.assert_allclose(loaded.body_inertia, built.body_inertia, rtol=1e-5)
+    np.testing.assert_allclose(loaded.jnt_range, built.jnt_range, atol=1e-5)
+    assert loaded.opt.timestep == built.opt.timestep
+    assert "material" not in path.read_text() and "file=" not in path.read_text()
+
+
+# ------------------------------------------------------------------------------ flexion signs
+
+
+def test_flexion_sign_table_by_forward_kinematics(reference):
+    m = reference
+    bend = 0.5  # rad
+    zero = {}
+
+    def moved(hinge: str, body: str, local=(0.0, 0.0, 0.0), sign: int | None = None) -> np.ndarray:
+        angle = bend * (H.FLEXION_SIGN[hinge] if sign is None else sign)
+        return world_pos(m, {hinge: angle}, body, local) - world_pos(m, zero, body, local)
+
+    assert moved("abdomen_y", "head")[0] > 0.05  # trunk flexion tilts the head forward
+    assert moved("neck_y", "head", (0, 0, 0.175))[0] > 0.05
+    toe = (0.1335, 0.0, -0.05)
+    for side in H.SIDES:
+        knee, hand = moved(f"{side}_hip_y", f"{side}_shin"), moved(f"{side}_shoulder_y", f"{side}_hand")
+        assert knee[0] > 0.1  # hip flexion: knee forward
+        assert moved(f"{side}_knee", f"{side}_foot")[0] < -0.1  # knee flexion: ankle backward
+        assert hand[0] > 0.1 and hand[2] > 0.05  # shoulder flexion: hand forward and up
+        assert moved(f"{side}_elbow", f"{side}_hand")[0] > 0.05  # elbow flexion: hand forward
+        assert moved(f"{side}_ankle_y", f"{side}_foot", toe)[2] > 0.02  # dorsiflexion: toes up
+        outward = 1.0 if side == "left" else -1.0
+        for hinge, body in ((f"{side}_shoulder_x", f"{side}_hand"), (f"{side}_hip_x", f"{side}_shin")):
+            assert outward * moved(hinge, body, sign=H.ABDUCTION_SIGN[hinge])[1] > 0.05  # abduction: outward
+    assert H.FLEXION_SIGN["abdomen_y"] == 1 and H.FLEXION_SIGN["right_hip_y"] == -1
+    assert H.FLEXION_SIGN["right_knee"] == 1 and H.FLEXION_SIGN["left_shoulder_y"] == -1
+
+
+# ----------------------------------------------------------------------------------- stability
+
+
+@pytest.mark.parametrize("which", ["reference", "heaviest"])
+def test_random_targets_do_not_diverge(subjects, which):
+    subject = None if which == "reference" else subjects[HEAVIEST]
+    model = H.build_humanoid(subject).compile()
+    max_speed = H.random_target_rollout(model, control_steps=240, seed=0)  # raises on NaN/warnings
+    assert math.isfinite(max_speed) and max_speed < 50.0
