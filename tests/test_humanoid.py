@@ -151,8 +151,9 @@ def test_subject_mass_and_stature(subjects, key):
     # Stature follows the segments: sole-to-ankle, shank, thigh, trunk, neck-to-crown.
     ratios = H.length_ratios(subject)
     sole_to_ankle, neck_to_crown = 0.0225 + 0.0275, 0.175 + 0.095
+    hips_to_neck = ratios["trunk"] * (H._PELVIS_TO_TORSO_M + H._TORSO_TO_NECK_M)
     expected = (ratios["foot"] * sole_to_ankle + subject["shank_m"] + subject["thigh_m"]
-                + subject["trunk_m"] + ratios["neck_head"] * neck_to_crown)
+                + hips_to_neck + ratios["neck_head"] * neck_to_crown)
     assert H.standing_height(model) == pytest.approx(expected, abs=1e-9)
     assert H.standing_height(model) == pytest.approx(subject["stature_m"], rel=0.03)
 
@@ -172,7 +173,8 @@ def test_subject_offsets_are_its_segment_lengths(subjects):
         assert dist(f"{side}_lower_arm", f"{side}_hand") == pytest.approx(subject["forearm_m"])
         assert dist(f"{side}_thigh", f"{side}_shin") == pytest.approx(subject["thigh_m"])
         assert dist(f"{side}_shin", f"{side}_foot") == pytest.approx(subject["shank_m"])
-    assert dist("pelvis", "head") == pytest.approx(subject["trunk_m"])
+    shoulders = 0.5 * (data.xpos[m.body("left_upper_arm").id] + data.xpos[m.body("right_upper_arm").id])
+    assert np.linalg.norm(shoulders - data.xpos[m.body("pelvis").id]) == pytest.approx(subject["trunk_m"], rel=2e-3)
     assert dist("left_thigh", "right_thigh") == pytest.approx(subject["hip_width_m"])
     assert abs(data.xpos[m.body("left_upper_arm").id, 1] - data.xpos[m.body("right_upper_arm").id, 1]) \
         == pytest.approx(subject["shoulder_width_m"])

@@ -42,6 +42,7 @@ ROM_NORMS_DEG = {
 }
 # ROM is larger in females (Soucie et al. 2011); a modest factor, overridable per subject.
 ROM_SEX_FACTOR = {"female": 1.05, "male": 0.97, "neutral": 1.0}
+ROM_MAX_DEG = {"rom_shoulder_flexion_deg": 180.0, "rom_shoulder_abduction_deg": 180.0}  # anatomical ceilings
 # Strength relative to a 75 kg male: muscle cross-section ~ mass^(2/3) (allometric scaling),
 # female/male ratio about 2/3 for whole-body strength.
 STRENGTH_REFERENCE_MASS_KG = 75.0
@@ -53,11 +54,16 @@ def _dist(body: RestBody, a: str, b: str) -> float:
     return float(np.linalg.norm(body.joints[J[a]] - body.joints[J[b]]))
 
 
+def _centre(body: RestBody, joint: str) -> np.ndarray:
+    return 0.5 * (body.joints[J[f"left_{joint}"]] + body.joints[J[f"right_{joint}"]])
+
+
 def segment_lengths(body: RestBody) -> dict[str, float]:
-    """Rest-skeleton segment lengths and widths in metres."""
+    """Rest-skeleton segment lengths and widths in metres (``trunk_m``: hip-joint centre to
+    shoulder-joint centre, the trunk height the humanoid's shoulders are placed at)."""
     out = {name: 0.5 * (_dist(body, f"left_{a}", f"left_{b}") + _dist(body, f"right_{a}", f"right_{b}"))
            for name, (a, b) in SEGMENTS.items()}
-    out["trunk_m"] = _dist(body, "pelvis", "neck")
+    out["trunk_m"] = float(np.linalg.norm(_centre(body, "shoulder") - _centre(body, "hip")))
     out["neck_head_m"] = _dist(body, "neck", "head")
     out["shoulder_width_m"] = _dist(body, "left_shoulder", "right_shoulder")
     out["hip_width_m"] = _dist(body, "left_hip", "right_hip")
@@ -93,7 +99,7 @@ def default_descriptors(betas: np.ndarray, gender: str, models: SmplBodyModels,
     body = models.rest_body(betas, gender)
     mass = overrides.get("mass_kg") or estimate_mass_kg(body, models.rest_body(np.zeros_like(betas), gender))
     row = {"stature_m": body.stature_m, "mass_kg": mass, "bmi": mass / body.stature_m**2, **segment_lengths(body)}
-    row.update({k: v * ROM_SEX_FACTOR[gender] for k, v in ROM_NORMS_DEG.items()})
+    row.update({k: min(v * ROM_SEX_FACTOR[gender], ROM_MAX_DEG.get(k, np.inf)) for k, v in ROM_NORMS_DEG.items()})
     row["strength_index"] = STRENGTH_SEX_FACTOR[gender] * (mass / STRENGTH_REFERENCE_MASS_KG) ** (2 / 3)
     row.update(overrides)
     return row

@@ -24,7 +24,8 @@ Per-subject scaling (``subject`` = one row of the subject table)
 -----------------------------------------------------------------
 * Lengths: the body offsets that span a subject segment are set to the subject's SMPL
   joint-centre length (``upper_arm_m`` = shoulder -> elbow offset, ``forearm_m``, ``thigh_m``,
-  ``shank_m``, ``trunk_m`` = pelvis -> torso -> neck offsets together, ``shoulder_width_m`` and
+  ``shank_m``, ``trunk_m`` (hip-joint centre -> shoulder-joint centre) = the height of the
+  shoulder joints above the hips, all trunk offsets scaled alike, ``shoulder_width_m`` and
   ``hip_width_m`` = lateral offsets of the shoulders and hips). Each segment's geoms (sizes,
   positions, fromto) scale by its ratio ``r = length / reference length``. The hand, foot and
   head have no distal joint in the humanoid; their reference lengths are the SMPL-proportioned
@@ -44,10 +45,11 @@ Per-subject scaling (``subject`` = one row of the subject table)
 
 Notes
 -----
-* The humanoid's pelvis origin is at hip-joint height, while SMPL's pelvis joint is ~0.09 m above
-  the hips (the subject row has no pelvis-to-hip drop). ``trunk_m`` becomes the humanoid's
-  hips -> neck offset, so its neck sits ~0.09 m lower over the hips than the subject's; the
-  stature still comes out within ~1-2 % of ``stature_m`` because the humanoid's head is larger.
+* The humanoid's pelvis origin is at hip-joint height (SMPL's pelvis joint is ~0.09 m above the
+  hips) and its neck joint sits just below its shoulders (SMPL's is ~5 cm above them), so the
+  subject table measures ``trunk_m`` from the hip-joint centre to the shoulder-joint centre: the
+  humanoid's shoulders then sit over its hips exactly as high as the subject's, which is what
+  arm retargeting needs; the head follows the humanoid's own proportions.
 * Standing on zero targets (ASE gains) settles into a static backward lean: COM ~2.3 cm behind the
   ankles and the pelvis ~1.6-1.9 cm back after 5 s (PD sag; the ankles give only ~1.9 x m g h).
 """
@@ -106,7 +108,7 @@ REFERENCE_STATURE_M = 1.611  # measured, humanoid.md section 1a
 # Joint-centre lengths / stature of the SMPL neutral average skeleton (the published rest
 # offsets in ergorl.body.smpl_standin, 1.703 m body).
 SMPL_LENGTH_FRACTIONS: Mapping[str, float] = MappingProxyType({
-    "trunk": 0.3123, "neck_head": 0.0600, "shoulder_width": 0.2297, "upper_arm": 0.1526,
+    "trunk": 0.3320, "neck_head": 0.0600, "shoulder_width": 0.2297, "upper_arm": 0.1526,
     "forearm": 0.1570, "hand": 0.0526, "hip_width": 0.0699, "thigh": 0.2276, "shank": 0.2498,
     "foot": 0.0851,
 })
@@ -116,13 +118,14 @@ SEGMENTS: tuple[str, ...] = tuple(SMPL_LENGTH_FRACTIONS)
 _PELVIS_TO_TORSO_M = 0.236151
 _TORSO_TO_NECK_M = 0.223894
 _SHOULDER_Y_M = 0.18311
+_SHOULDER_Z_M = 0.2435  # shoulder joints above the torso origin
 _HIP_Y_M = 0.084887
 _UPPER_ARM_M = 0.274788
 _FOREARM_M = 0.258947
 _THIGH_M = 0.421546
 _SHANK_M = 0.40987
 REFERENCE_LENGTHS_M: Mapping[str, float] = MappingProxyType({
-    "trunk": _PELVIS_TO_TORSO_M + _TORSO_TO_NECK_M,
+    "trunk": _PELVIS_TO_TORSO_M + _SHOULDER_Z_M,  # hips -> shoulder joints
     "neck_head": SMPL_LENGTH_FRACTIONS["neck_head"] * REFERENCE_STATURE_M,
     "shoulder_width": 2 * _SHOULDER_Y_M,
     "upper_arm": _UPPER_ARM_M,
@@ -239,7 +242,7 @@ _HEAD = BodyDef("head", "torso", (0.0, 0.0, _TORSO_TO_NECK_M), _axes("trunk"), (
 
 # Right limbs (humanoid.md 1a, 1b); the left ones are their mirror images.
 _RIGHT_ARM = (
-    BodyDef("right_upper_arm", "torso", (-0.02405, -_SHOULDER_Y_M, 0.2435), _WIDTH_AXES, (
+    BodyDef("right_upper_arm", "torso", (-0.02405, -_SHOULDER_Y_M, _SHOULDER_Z_M), _WIDTH_AXES, (
         GeomDef("right_upper_arm", "capsule", (0.045,), 982.0, _axes("upper_arm"),
                 fromto=(0.0, 0.0, -0.05, 0.0, 0.0, -0.23)),),
         _ball("right_shoulder", {"x": (-180, 45), "y": (-180, 60), "z": (-90, 90)}, "shoulder"),

@@ -56,6 +56,11 @@ ACTION_LABELS: dict[str, tuple[list[str], str, str]] = {
     "stand_up": (["stand up"], "stand up", "standing up from the chair"),
     "land": (["jump"], "land", "landing from a jump"),
 }
+# Where an action's text depends on the activity: rising from a stoop or squat is part of it.
+ACTIVITY_ACTION_LABELS: dict[tuple[str, str], tuple[list[str], str, str]] = {
+    ("stoop_pick", "straighten"): (["stand up", "bend"], "straighten up from bend", "straightening back up"),
+    ("squat_pick", "stand_up"): (["stand up", "squat"], "rise from squat", "rising from a squat"),
+}
 TRANSITION = (["transition"], "transition", "transition")
 TRANSITION_HALF_S = 0.15
 # Sequence-level labels (they span the whole sequence when frame_ann is null).
@@ -134,19 +139,21 @@ def _uuid(rng: np.random.Generator) -> str:
     return str(uuid.UUID(int=int(rng.integers(0, 2**63)) << 64 | int(rng.integers(0, 2**63)), version=4))
 
 
-def _label(action: str, rng: np.random.Generator, start: float | None = None, end: float | None = None) -> dict:
-    if action not in ACTION_LABELS:
+def _label(activity: str, action: str, rng: np.random.Generator, start: float | None = None,
+           end: float | None = None) -> dict:
+    text = ACTIVITY_ACTION_LABELS.get((activity, action)) or ACTION_LABELS.get(action)
+    if text is None:
         raise KeyError(f"no BABEL label text for generated action {action!r}; add it to ACTION_LABELS")
-    act_cat, proc, raw = ACTION_LABELS[action]
+    act_cat, proc, raw = text
     label = {"act_cat": list(act_cat), "proc_label": proc, "raw_label": raw, "seg_id": _uuid(rng)}
     if start is not None:
         label.update(start_t=round(start, 3), end_t=round(end, 3))
     return label
 
 
-def frame_labels(motion: GeneratedMotion, dur: float, rng: np.random.Generator) -> list[dict]:
+def frame_labels(activity: str, motion: GeneratedMotion, dur: float, rng: np.random.Generator) -> list[dict]:
     """BABEL frame labels of a generated motion, with BABEL's quirks (see module docstring)."""
-    labels = [_label(s.action, rng, s.start_t, s.end_t) for s in motion.segments]
+    labels = [_label(activity, s.action, rng, s.start_t, s.end_t) for s in motion.segments]
     labels[-1]["end_t"] = round(dur + 0.004, 3)  # BABEL end_t may exceed dur
     for a, b in zip(motion.segments[:-1], motion.segments[1:]):
         if a.action != b.action:
@@ -168,8 +175,8 @@ def babel_entry(sid: int, feat_p: str, activity: str, motion: GeneratedMotion, f
     dur = round(n / motion.fps, 2)
     return {
         "babel_sid": sid, "dur": dur, "feat_p": feat_p, "url": "",
-        "seq_ann": _annotation([_label(SEQUENCE_LABELS[activity], rng)], rng),
-        "frame_ann": _annotation(frame_labels(motion, dur, rng), rng) if frame_level else None,
+        "seq_ann": _annotation([_label(activity, SEQUENCE_LABELS[activity], rng)], rng),
+        "frame_ann": _annotation(frame_labels(activity, motion, dur, rng), rng) if frame_level else None,
     }
 
 
