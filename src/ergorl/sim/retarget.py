@@ -1,0 +1,211 @@
+"""Offline constrained IK retargeting of SMPL joint positions onto a subject's humanoid.
+
+Per clip (30 Hz SMPL joints, z-up metres):
+
+1. **Root normalisation**: the motion is rotated about z so that the subject faces +x in the
+   first frame (heading alignment) and translated so that the first hip centre is at x = y = 0.
+2. **Constrained IK** with `mink` (QP-based differential IK on MuJoCo): position targets for the
+   humanoid's joint centres (hips, knees, ankles, shoulders, elbows, wrists, head, toes),
+   orientation targets for the pelvis and the torso built from the SMPL hips, spine and
+   shoulders, a small posture task towards the previous frame (temporal smoothness), and
+   `ConfigurationLimit` (hard joint-limit constraints, the subject's narrowed ranges). Each frame
+   is warm-started from the previous one; the first frame is iterated to convergence.
+3. **Floor-height correction**: one vertical shift per clip puts the lowest sole point of the
+   clip on the floor (z = 0): stance feet on the floor, nothing below it, no per-frame pops.
+4. **Joint limits** are enforced exactly (clipped to range) and violations counted (must be 0).
+
+The humanoid's segment lengths are the subject's SMPL joint-centre lengths
+(:mod:`ergorl.sim.humanoid`), so no global rescaling of the targets is needed; the IK error is
+the residual distance between matched joint centres.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass
+from pathlib import Path
+
+import mink
+import mujoco
+import numpy as np
+
+from ergorl.body.skeleton import JOINT_INDEX as J
+from ergorl.sim.humanoid import JOINT_NAMES, KEY_SITES, SOLE_GEOMS, stand_qpos
+
+log = logging.getLogger(__name__)
+
+FPS = 30.0
+SOLVER = "daqp"
+DAMPING = 1e-3
+FIRST_FRAME_ITERATIONS = 60
+ITERATIONS_PER_FRAME = 4
+POSTURE_COST = 0.05  # pull towards the previous frame's solution (smoothness, null space)
+ORIENTATION_COST = 0.5
+# humanoid site -> (SMPL joint or "hip_centre", position cost). Sites are added to a private
+# copy of the model at the humanoid's joint centres.
+TARGETS: dict[str, tuple[str, float]] = {
+    "pelvis": ("hip_centre", 5.0),
+    **{f"{side}_{h}": (f"{side}_{s}", cost) for side in ("left", "right") for h, s, cost in (
+        ("thigh", "hip", 2.0), ("shin", "knee", 1.0), ("foot", "ankle", 3.0), ("toe", "foot", 1.0),
+        ("upper_arm", "shoulder", 1.5), ("lower_arm", "elbow", 1.0), ("hand", "wrist", 3.0))},
+    "head_centre": ("head", 1.0),
+}
+KEYPOINTS: tuple[str, ...] = tuple(TARGETS)
+HEAD_CENTRE_Z = 0.175  # head sphere centre above the neck joint in the reference humanoid
+TOE_DIRECTION = np.array([0.9, 0.0, -0.44])  # SMPL rest ankle -> foot joint: forward and down
+
+
+@dataclass
+class RetargetResult:
+    qpos: np.ndarray  # (T, nq)
+    qvel: np.ndarray  # (T, nv)
+    key_positions: np.ndarray  # (T, len(KEY_SITES), 3)
+    targets: np.ndarray  # (T, len(KEYPOINTS), 3) normalised SMPL targets (floor-corrected)
+    achieved: np.ndarray  # (T, len(KEYPOINTS), 3)
+    limit_clipped: int  # hinge values that IK left outside range before clipping
+    heading_rad: float  # rotation applied for heading alignment
+    floor_shift_m: float
+
+    @property
+    def errors_m(self) -> np.ndarray:
+        return np.linalg.norm(self.achieved - self.targets, axis=-1)
+
+
+def _frame(x_hint: np.ndarray, z_hint: np.ndarray) -> np.ndarray:
+    """Rotation matrices (..., 3, 3) with z along ``z_hint`` and x as close to ``x_hint`` as possible."""
+    z = z_hint / np.linalg.norm(z_hint, axis=-1, keepdims=True)
+    x = x_hint - np.sum(x_hint * z, axis=-1, keepdims=True) * z
+    x /= np.linalg.norm(x, axis=-1, keepdims=True)
+    return np.stack([x, np.cross(z, x), z], axis=-1)
+
+
+def _centre(joints: np.ndarray, name: str) -> np.ndarray:
+    return 0.5 * (joints[:, J[f"left_{name}"]] + joints[:, J[f"right_{name}"]])
+
+
+def normalise_root(joints: np.ndarray) -> tuple[np.ndarray, float]:
+    """Rotate about z so the first frame faces +x and move its hip centre to x = y = 0."""
+    left = joints[0, J["left_hip"]] - joints[0, J["right_hip"]]
+    forward = np.cross(left, [0.0, 0.0, 1.0])
+    heading = float(np.arctan2(forward[1], forward[0]))
+    c, s = np.cos(-heading), np.sin(-heading)
+    rot = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+    origin = _centre(joints, "hip")[0] * np.array([1.0, 1.0, 0.0])
+    return (joints - origin) @ rot.T, heading
+
+
+def smpl_targets(joints: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Keypoint positions (T, K, 3) and pelvis/torso orientation targets (T, 3, 3) from SMPL joints."""
+    hips = _centre(joints, "hip")
+    positions = np.stack([hips if smpl == "hip_centre" else joints[:, J[smpl]] for smpl, _ in TARGETS.values()], axis=1)
+    left_hips = joints[:, J["left_hip"]] - joints[:, J["right_hip"]]
+    pelvis_up = joints[:, J["spine1"]] - joints[:, J["pelvis"]]
+    pelvis = _frame(np.cross(left_hips, pelvis_up), pelvis_up)
+    left_shoulders = joints[:, J["left_shoulder"]] - joints[:, J["right_shoulder"]]
+    torso_up = joints[:, J["neck"]] - joints[:, J["spine2"]]
+    torso = _frame(np.cross(left_shoulders, torso_up), torso_up)
+    return positions, pelvis, torso
+
+
+def ik_model(model_xml: str | Path, foot_m: float) -> mujoco.MjModel:
+    """The subject's humanoid with retargeting sites at its joint centres (a private copy)."""
+    spec = mujoco.MjSpec.from_file(str(model_xml))
+    for body in spec.bodies:
+        if body.name and body.name in TARGETS and body.name != "pelvis":
+            body.add_site(name=f"ik_{body.name}")
+    spec.body("pelvis").add_site(name="ik_pelvis")
+    head_scale = 1.0  # the head sphere radius tells the head's scale
+    head_geoms = [g for g in spec.body("head").geoms]
+    if head_geoms:
+        head_scale = float(head_geoms[0].size[0]) / 0.095
+    spec.body("head").add_site(name="ik_head_centre", pos=[0.0, 0.0, HEAD_CENTRE_Z * head_scale])
+    for side in ("left", "right"):
+        spec.body(f"{side}_foot").add_site(name=f"ik_{side}_toe", pos=(foot_m * TOE_DIRECTION).tolist())
+    return spec.compile()
+
+
+def _hinge_ranges(model: mujoco.MjModel) -> tuple[np.ndarray, np.ndarray]:
+    ids = [model.joint(name).id for name in JOINT_NAMES]
+    rng = model.jnt_range[ids]
+    return rng[:, 0], rng[:, 1]
+
+
+def solve_clip(model: mujoco.MjModel, joints: np.ndarray) -> RetargetResult:
+    """Retarget one clip of SMPL joints (T, 24, 3) onto ``model`` (from :func:`ik_model`)."""
+    joints, heading = normalise_root(joints)
+    positions, pelvis_rot, torso_rot = smpl_targets(joints)
+    config = mink.Configuration(model)
+    q0 = stand_qpos(model)
+    q0[:3] = [positions[0, 0, 0], positions[0, 0, 1], q0[2]]
+    config.update(q0)
+    position_tasks = [mink.FrameTask(f"ik_{name}", "site", position_cost=cost, orientation_cost=0.0)
+                      for name, (_, cost) in TARGETS.items()]
+    pelvis_task = mink.FrameTask("pelvis", "body", position_cost=0.0, orientation_cost=ORIENTATION_COST)
+    torso_task = mink.FrameTask("torso", "body", position_cost=0.0, orientation_cost=ORIENTATION_COST)
+    posture = mink.PostureTask(model, cost=POSTURE_COST)
+    tasks = [*position_tasks, pelvis_task, torso_task, posture]
+    limits = [mink.ConfigurationLimit(model)]
+    n = joints.shape[0]
+    qpos = np.empty((n, model.nq))
+    for t in range(n):
+        for task, p in zip(position_tasks, positions[t]):
+            task.set_target(mink.SE3.from_translation(p))
+        pelvis_task.set_target(mink.SE3.from_rotation(mink.SO3.from_matrix(pelvis_rot[t])))
+        torso_task.set_target(mink.SE3.from_rotation(mink.SO3.from_matrix(torso_rot[t])))
+        posture.set_target(config.q.copy())
+        for _ in range(FIRST_FRAME_ITERATIONS if t == 0 else ITERATIONS_PER_FRAME):
+            velocity = mink.solve_ik(config, tasks, 1.0 / FPS, SOLVER, damping=DAMPING, limits=limits)
+            config.integrate_inplace(velocity, 1.0 / FPS)
+        qpos[t] = config.q
+    return _finish(model, qpos, positions, heading)
+
+
+def _finish(model: mujoco.MjModel, qpos: np.ndarray, targets: np.ndarray, heading: float) -> RetargetResult:
+    lo, hi = _hinge_ranges(model)
+    hinges = qpos[:, 7:]
+    clipped = int(np.sum((hinges < lo - 1e-9) | (hinges > hi + 1e-9)))
+    qpos[:, 7:] = np.clip(hinges, lo, hi)
+    data = mujoco.MjData(model)
+    soles = [model.geom(g).id for g in SOLE_GEOMS]
+    lowest = np.inf
+    for q in qpos:
+        data.qpos[:] = q
+        mujoco.mj_kinematics(model, data)
+        for g in soles:
+            lowest = min(lowest, _geom_bottom(model, data, g))
+    shift = -float(lowest)
+    qpos[:, 2] += shift
+    targets = targets + np.array([0.0, 0.0, shift])
+    site_ids = [model.site(f"ik_{name}").id for name in KEYPOINTS]
+    key_ids = [model.site(name).id for name in KEY_SITES]
+    achieved = np.empty_like(targets)
+    keys = np.empty((len(qpos), len(key_ids), 3))
+    for t, q in enumerate(qpos):
+        data.qpos[:] = q
+        mujoco.mj_kinematics(model, data)
+        achieved[t] = data.site_xpos[site_ids]
+        keys[t] = data.site_xpos[key_ids]
+    return RetargetResult(qpos=qpos, qvel=finite_difference_qvel(model, qpos, FPS), key_positions=keys,
+                          targets=targets, achieved=achieved, limit_clipped=clipped, heading_rad=heading,
+                          floor_shift_m=shift)
+
+
+def _geom_bottom(model: mujoco.MjModel, data: mujoco.MjData, geom: int) -> float:
+    """Lowest world z of a box geom."""
+    half = model.geom_size[geom]
+    corners = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)]) * half
+    world = data.geom_xpos[geom] + corners @ data.geom_xmat[geom].reshape(3, 3).T
+    return float(world[:, 2].min())
+
+
+def finite_difference_qvel(model: mujoco.MjModel, qpos: np.ndarray, fps: float) -> np.ndarray:
+    """Generalised velocities by central differences on the configuration manifold."""
+    n = len(qpos)
+    qvel = np.zeros((n, model.nv))
+    if n < 2:
+        return qvel
+    dt = 1.0 / fps
+    for t in range(n):
+        a, b = max(t - 1, 0), min(t + 1, n - 1)
+        mujoco.mj_differentiatePos(model, qvel[t], (b - a) * dt, qpos[a], qpos[b])
+    return qvel
