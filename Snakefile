@@ -21,3 +21,4 @@ rule all:
     input:
         rules.clips.output.index,
         rules.subjects.output.table,
+        rules.retarget.output.index,

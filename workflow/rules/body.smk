@@ -20,3 +20,41 @@ rule subjects:
         mem_mb=2000,
     script:
         "../scripts/subjects.py"
+
+
+rule humanoids:
+    """Per-subject 28-DoF MuJoCo humanoids (results/humanoids/<subject_id>.xml)."""
+    input:
+        subjects=rules.subjects.output.table,
+        code=package_files("sim/humanoid", "sim/gains"),
+    output:
+        models=directory("results/humanoids"),
+    log:
+        "logs/body/humanoids.log",
+    threads: 1
+    resources:
+        mem_mb=1000,
+    script:
+        "../scripts/humanoids.py"
+
+
+rule retarget:
+    """Offline constrained IK (mink) of every clip onto its subject's humanoid."""
+    input:
+        clips=rules.clips.output.index,
+        subjects=rules.subjects.output.table,
+        humanoids=rules.humanoids.output.models,
+        code=package_files("sim/humanoid", "sim/gains", "sim/retarget", "sim/references"),
+    output:
+        index="results/retarget/index.parquet",
+        skipped="results/retarget/skipped.tsv",
+        data=directory("results/retarget/data"),
+    log:
+        "logs/body/retarget.log",
+    benchmark:
+        "benchmarks/body/retarget.tsv"
+    threads: 2
+    resources:
+        mem_mb=4000,
+    script:
+        "../scripts/retarget.py"

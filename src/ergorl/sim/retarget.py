@@ -7,7 +7,7 @@ Per clip (30 Hz SMPL joints, z-up metres):
 2. **Constrained IK** with `mink` (QP-based differential IK on MuJoCo): position targets for the
    humanoid's joint centres (hips, knees, ankles, shoulders, elbows, wrists, head, toes),
    orientation targets for the pelvis and the torso built from the SMPL hips, spine and
-   shoulders, a small posture task towards the previous frame (temporal smoothness), and
+   shoulders and for the feet (level sideways), a small posture task towards the previous frame (temporal smoothness), and
    `ConfigurationLimit` (hard joint-limit constraints, the subject's narrowed ranges). Each frame
    is warm-started from the previous one; the first frame is iterated to convergence.
 3. **Floor-height correction**: one vertical shift per clip puts the lowest sole point of the
@@ -36,11 +36,15 @@ log = logging.getLogger(__name__)
 
 FPS = 30.0
 SOLVER = "daqp"
-DAMPING = 1e-3
+DAMPING = 1e-2
 FIRST_FRAME_ITERATIONS = 60
 ITERATIONS_PER_FRAME = 4
 POSTURE_COST = 0.05  # pull towards the previous frame's solution (smoothness, null space)
+# Hip ab/adduction and rotation get a stiffer pull: near full hip flexion the x-y-z hinge chain
+# approaches gimbal lock and IK would otherwise swing them to fake flexion beyond the ROM limit.
+STIFF_POSTURE_COST = {"hip_x": 1.0, "hip_z": 1.0}
 ORIENTATION_COST = 0.5
+FOOT_LEVEL_COST = 0.3  # soles level sideways, yawed along the SMPL foot (ankle and toe fix the rest)
 # humanoid site -> (SMPL joint or "hip_centre", position cost). Sites are added to a private
 # copy of the model at the humanoid's joint centres.
 TARGETS: dict[str, tuple[str, float]] = {
@@ -94,8 +98,13 @@ def normalise_root(joints: np.ndarray) -> tuple[np.ndarray, float]:
     return (joints - origin) @ rot.T, heading
 
 
-def smpl_targets(joints: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Keypoint positions (T, K, 3) and pelvis/torso orientation targets (T, 3, 3) from SMPL joints."""
+def smpl_targets(joints: np.ndarray) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+    """Keypoint positions (T, K, 3) and orientation targets (body -> (T, 3, 3)) from SMPL joints.
+
+    Pelvis and torso frames come from the hips/shoulders (lateral) and the spine (up); a foot's
+    target is level sideways and yawed along the SMPL ankle -> foot direction, which removes the
+    roll about the ankle-toe line that the two position targets leave free.
+    """
     hips = _centre(joints, "hip")
     positions = np.stack([hips if smpl == "hip_centre" else joints[:, J[smpl]] for smpl, _ in TARGETS.values()], axis=1)
     left_hips = joints[:, J["left_hip"]] - joints[:, J["right_hip"]]
@@ -104,7 +113,10 @@ def smpl_targets(joints: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray
     left_shoulders = joints[:, J["left_shoulder"]] - joints[:, J["right_shoulder"]]
     torso_up = joints[:, J["neck"]] - joints[:, J["spine2"]]
     torso = _frame(np.cross(left_shoulders, torso_up), torso_up)
-    return positions, pelvis, torso
+    up = np.broadcast_to([0.0, 0.0, 1.0], left_hips.shape)
+    feet = {f"{side}_foot": _frame(joints[:, J[f"{side}_foot"]] - joints[:, J[f"{side}_ankle"]], up)
+            for side in ("left", "right")}
+    return positions, {"pelvis": pelvis, "torso": torso, **feet}
 
 
 def ik_model(model_xml: str | Path, foot_m: float) -> mujoco.MjModel:
@@ -124,6 +136,17 @@ def ik_model(model_xml: str | Path, foot_m: float) -> mujoco.MjModel:
     return spec.compile()
 
 
+def posture_costs(model: mujoco.MjModel) -> np.ndarray:
+    """Per-DoF cost of the posture task (zero on the free root)."""
+    cost = np.full(model.nv, POSTURE_COST)
+    cost[:6] = 0.0
+    for i, name in enumerate(JOINT_NAMES):
+        for suffix, value in STIFF_POSTURE_COST.items():
+            if name.endswith(suffix):
+                cost[6 + i] = value
+    return cost
+
+
 def _hinge_ranges(model: mujoco.MjModel) -> tuple[np.ndarray, np.ndarray]:
     ids = [model.joint(name).id for name in JOINT_NAMES]
     rng = model.jnt_range[ids]
@@ -133,25 +156,26 @@ def _hinge_ranges(model: mujoco.MjModel) -> tuple[np.ndarray, np.ndarray]:
 def solve_clip(model: mujoco.MjModel, joints: np.ndarray) -> RetargetResult:
     """Retarget one clip of SMPL joints (T, 24, 3) onto ``model`` (from :func:`ik_model`)."""
     joints, heading = normalise_root(joints)
-    positions, pelvis_rot, torso_rot = smpl_targets(joints)
+    positions, rotations = smpl_targets(joints)
     config = mink.Configuration(model)
     q0 = stand_qpos(model)
     q0[:3] = [positions[0, 0, 0], positions[0, 0, 1], q0[2]]
     config.update(q0)
     position_tasks = [mink.FrameTask(f"ik_{name}", "site", position_cost=cost, orientation_cost=0.0)
                       for name, (_, cost) in TARGETS.items()]
-    pelvis_task = mink.FrameTask("pelvis", "body", position_cost=0.0, orientation_cost=ORIENTATION_COST)
-    torso_task = mink.FrameTask("torso", "body", position_cost=0.0, orientation_cost=ORIENTATION_COST)
-    posture = mink.PostureTask(model, cost=POSTURE_COST)
-    tasks = [*position_tasks, pelvis_task, torso_task, posture]
+    orientation_tasks = {body: mink.FrameTask(body, "body", position_cost=0.0,
+                                              orientation_cost=FOOT_LEVEL_COST if "foot" in body else ORIENTATION_COST)
+                         for body in rotations}
+    posture = mink.PostureTask(model, cost=posture_costs(model))
+    tasks = [*position_tasks, *orientation_tasks.values(), posture]
     limits = [mink.ConfigurationLimit(model)]
     n = joints.shape[0]
     qpos = np.empty((n, model.nq))
     for t in range(n):
         for task, p in zip(position_tasks, positions[t]):
             task.set_target(mink.SE3.from_translation(p))
-        pelvis_task.set_target(mink.SE3.from_rotation(mink.SO3.from_matrix(pelvis_rot[t])))
-        torso_task.set_target(mink.SE3.from_rotation(mink.SO3.from_matrix(torso_rot[t])))
+        for body, task in orientation_tasks.items():
+            task.set_target(mink.SE3.from_rotation(mink.SO3.from_matrix(rotations[body][t])))
         posture.set_target(config.q.copy())
         for _ in range(FIRST_FRAME_ITERATIONS if t == 0 else ITERATIONS_PER_FRAME):
             velocity = mink.solve_ik(config, tasks, 1.0 / FPS, SOLVER, damping=DAMPING, limits=limits)

@@ -1,0 +1,91 @@
+"""Rules ``humanoids`` and ``retarget``: per-subject MJCF bodies and per-clip reference motions."""
+
+from __future__ import annotations
+
+import logging
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+
+import mujoco
+import numpy as np
+import pandas as pd
+from tqdm import tqdm
+
+from ergorl.data.clips import load_clip
+from ergorl.sim.humanoid import JOINT_NAMES, KEY_SITES, write_humanoid_xml
+from ergorl.sim.retarget import FPS, KEYPOINTS, ik_model, solve_clip
+
+log = logging.getLogger(__name__)
+
+SKIPPED_COLUMNS = ["clip_id", "reason"]
+
+
+def write_humanoids(subjects: pd.DataFrame, out_dir: str | Path) -> pd.DataFrame:
+    """One ``<subject_id>.xml`` per subject row; returns an index with mass, stature, nq, nu."""
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    rows = []
+    for row in subjects.to_dict("records"):
+        path = write_humanoid_xml(row, out_dir / f"{row['subject_id']}.xml")
+        model = mujoco.MjModel.from_xml_path(str(path))
+        rows.append({"subject_id": row["subject_id"], "path": str(path), "mass_kg": float(model.body_subtreemass[1]),
+                     "nq": model.nq, "nu": model.nu})
+    return pd.DataFrame(rows)
+
+
+def phase_indices(labels: np.ndarray) -> np.ndarray:
+    """Stage counter per frame: increments whenever the BABEL action label changes."""
+    changes = np.r_[0, np.cumsum(labels[1:] != labels[:-1])]
+    return changes.astype(np.int16)
+
+
+def _retarget_one(args: tuple[dict, str, float, str]) -> dict:
+    row, model_xml, foot_m, out_path = args
+    model = ik_model(model_xml, foot_m)
+    clip = load_clip(row["path"])
+    result = solve_clip(model, clip.joints)
+    lo = model.jnt_range[[model.joint(n).id for n in JOINT_NAMES], 0]
+    hi = model.jnt_range[[model.joint(n).id for n in JOINT_NAMES], 1]
+    violations = int(np.sum((result.qpos[:, 7:] < lo) | (result.qpos[:, 7:] > hi)))
+    errors = result.errors_m
+    np.savez(out_path, qpos=result.qpos, qvel=result.qvel, key_positions=result.key_positions,
+             key_names=np.array(KEY_SITES), keypoints=np.array(KEYPOINTS), targets=result.targets,
+             achieved=result.achieved, phase_labels=clip.frame_actions, phase_index=phase_indices(clip.frame_actions),
+             fps=np.array(FPS), category=np.array(clip.category))
+    return {
+        "clip_id": row["clip_id"], "subject_id": row["subject_id"], "category": row["category"], "split": row["split"],
+        "ik_err_mean_cm": float(errors.mean() * 100), "ik_err_max_cm": float(errors.max() * 100),
+        "ik_err_p95_cm": float(np.percentile(errors, 95) * 100), "limit_violations": violations,
+        "limit_clipped": result.limit_clipped, "heading_deg": float(np.degrees(result.heading_rad)),
+        "floor_shift_m": result.floor_shift_m,
+        "max_joint_step_rad": float(np.abs(np.diff(result.qpos[:, 7:], axis=0)).max()),
+        "path": str(out_path),
+    }
+
+
+def retarget_clips(clip_index: pd.DataFrame, subjects: pd.DataFrame, humanoid_dir: str | Path,
+                   out_dir: str | Path, threads: int = 1) -> pd.DataFrame:
+    """Retarget every clip onto its subject's humanoid; writes ``data/<clip_id>.npz``,
+    ``index.parquet`` and ``skipped.tsv`` (a clip that fails is listed, never fatal)."""
+    out_dir = Path(out_dir)
+    (out_dir / "data").mkdir(parents=True, exist_ok=True)
+    foot = subjects.set_index("subject_id")["foot_m"]
+    jobs = [(row, str(Path(humanoid_dir) / f"{row['subject_id']}.xml"), float(foot[row["subject_id"]]),
+             str(out_dir / "data" / f"{row['clip_id']}.npz")) for row in clip_index.to_dict("records")]
+    rows, skipped = [], []
+    with ProcessPoolExecutor(max_workers=max(1, threads)) as pool:
+        futures = [pool.submit(_retarget_one, job) for job in jobs]
+        for job, future in tqdm(zip(jobs, futures), total=len(jobs), desc="retarget", unit="clip", mininterval=2.0):
+            try:
+                rows.append(future.result())
+            except Exception as exc:  # one bad clip never kills the run
+                log.warning("retargeting %s failed: %s", job[0]["clip_id"], exc)
+                skipped.append({"clip_id": job[0]["clip_id"], "reason": f"{type(exc).__name__}: {exc}"})
+    pd.DataFrame(skipped, columns=SKIPPED_COLUMNS).to_csv(out_dir / "skipped.tsv", sep="\t", index=False)
+    if not rows:
+        raise RuntimeError(f"no clip could be retargeted; see {out_dir / 'skipped.tsv'}")
+    index = pd.DataFrame(rows).sort_values("clip_id").reset_index(drop=True)
+    index.to_parquet(out_dir / "index.parquet", index=False)
+    log.info("retargeted %d clips (%d failed): IK error mean %.2f cm (max %.2f cm), limit violations %d",
+             len(index), len(skipped), index.ik_err_mean_cm.mean(), index.ik_err_max_cm.max(), index.limit_violations.sum())
+    return index

@@ -1,0 +1,90 @@
+"""Retargeting: joint limits on every frame, small keypoint error, heading and floor normalisation."""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+import pytest
+
+from ergorl.body.skeleton import JOINT_INDEX as J
+from ergorl.body.smpl import SmplBodyModels
+from ergorl.body.subjects import default_descriptors
+from ergorl.data.records import BodyMotion
+from ergorl.sim.humanoid import JOINT_NAMES, SOLE_GEOMS, write_humanoid_xml
+from ergorl.sim.references import phase_indices
+from ergorl.sim.retarget import _geom_bottom, ik_model, normalise_root, solve_clip
+
+
+@pytest.fixture(scope="module")
+def subject_and_model(smpl_dir, tmp_path_factory):
+    from pathlib import Path
+
+    models = SmplBodyModels(smpl_dir)
+    betas = np.zeros(16)
+    betas[0] = 1.0
+    subject = default_descriptors(betas, "male", models)
+    xml = write_humanoid_xml(subject, tmp_path_factory.mktemp("h") / "s.xml")
+    return models, betas, subject, ik_model(xml, subject["foot_m"])
+
+
+def squat_motion(models, betas, frames=240, heading=0.7):
+    """SMPL joints (z-up) of the embedded generator's squat pick-up, rotated to another heading."""
+    from scipy.spatial.transform import Rotation
+
+    from ergorl.data.synthetic.motions import SubjectHabits, generate_sequence
+
+    rest = models.rest_body(betas, "male").joints
+    habits = SubjectHabits(lift_strategy=0.9, reach_height=1.0, tempo=1.0, stance_width=0.25, step_length=0.65,
+                           arm_dominance="right")
+    g = generate_sequence("squat_pick", rest, habits, 30.0, 12.0, np.random.default_rng(0))
+    motion = BodyMotion(root_orient=g.root_orient, pose_body=g.pose_body, trans=g.trans, betas=betas,
+                        gender="male", fps=30.0, source=None, flavour="smplh")
+    joints = models.joints(motion)[:frames]
+    turn = Rotation.from_euler("z", heading).as_matrix()
+    return (joints - joints[0, 0]) @ turn.T + joints[0, 0]  # rotated about the first pelvis position
+
+
+def test_normalise_root_faces_plus_x_at_origin():
+    joints = np.zeros((2, 24, 3))
+    joints[:, J["left_hip"]] = [0.0, 1.1, 1.0]  # facing -x... left is +y: forward = +x
+    joints[:, J["right_hip"]] = [0.0, 0.9, 1.0]
+    joints[:, J["left_hip"], 0] += 5.0
+    joints[:, J["right_hip"], 0] += 5.0
+    out, heading = normalise_root(joints)
+    np.testing.assert_allclose(0.5 * (out[0, J["left_hip"]] + out[0, J["right_hip"]])[:2], 0, atol=1e-12)
+    assert out[0, J["left_hip"], 1] > out[0, J["right_hip"], 1] and heading == pytest.approx(0.0)
+
+
+def test_retargeted_squat_is_within_limits_and_accurate(subject_and_model):
+    models, betas, subject, model = subject_and_model
+    joints = squat_motion(models, betas)
+    result = solve_clip(model, joints)
+    lo = model.jnt_range[[model.joint(n).id for n in JOINT_NAMES], 0]
+    hi = model.jnt_range[[model.joint(n).id for n in JOINT_NAMES], 1]
+    assert np.all(result.qpos[:, 7:] >= lo) and np.all(result.qpos[:, 7:] <= hi)
+    errors = result.errors_m
+    assert errors.mean() < 0.03 and np.percentile(errors, 95) < 0.06
+    assert abs(np.degrees(result.heading_rad)) > 10  # the source faced another way
+    # knees flex in the squat and the body ends lower
+    knee = result.qpos[:, 7 + JOINT_NAMES.index("right_knee")]
+    assert knee.max() - knee[0] > 1.0 and result.qpos[:, 2].min() < result.qpos[0, 2] - 0.2
+    # smooth: no frame-to-frame pops
+    assert np.abs(np.diff(result.qpos[:, 7:], axis=0)).max() < 0.2
+
+
+def test_floor_correction_puts_the_lowest_sole_on_the_floor(subject_and_model):
+    models, betas, subject, model = subject_and_model
+    result = solve_clip(model, squat_motion(models, betas, frames=120))
+    data = mujoco.MjData(model)
+    lowest = []
+    for q in result.qpos:
+        data.qpos[:] = q
+        mujoco.mj_kinematics(model, data)
+        for g in SOLE_GEOMS:
+            lowest.append(_geom_bottom(model, data, model.geom(g).id))
+    assert min(lowest) == pytest.approx(0.0, abs=2e-3)
+    assert max(lowest) < 0.025  # stance feet stay on the floor (deep squat vs ankle ROM: < 2.5 cm)
+
+
+def test_phase_indices_count_label_changes():
+    assert phase_indices(np.array(["a", "a", "b", "b", "a"])).tolist() == [0, 0, 1, 1, 2]
