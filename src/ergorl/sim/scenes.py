@@ -1,0 +1,215 @@
+"""Parameterised construction-like scenes built around a reference clip, and task metrics.
+
+Every episode gets a scene sampled from a seed (parameters recorded with the episode):
+
+* ``corridor_corner`` (clips whose root travels and turns): two straight corridor legs along the
+  reference path, meeting at its point of largest heading change; parameters: corridor width,
+  turn angle (the reference's heading change plus a random jitter of the second leg).
+* ``low_clearance`` (clips whose root travels straight): a ceiling over the path at the
+  reference's peak head height plus a random clearance margin; parameter: ceiling height.
+* ``target_region`` (stationary clips: stoop, squat, reach, overhead work): a goal region at the
+  working hand's extreme reference position (lowest for bends and crouches, farthest for reaches,
+  highest for overhead work), jittered, with a random radius.
+
+All scenes carry a virtual payload: a constant downward force at the hand frames for a mass
+drawn from the configured range, producing trunk moments and L5/S1 loading.
+Task metrics (:func:`task_metrics`): goal-reaching error, trajectory deviation from the
+demonstration (root and key bodies) and clearance violations (steps with the head above the
+ceiling or a key body outside the corridor).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import mujoco
+import numpy as np
+
+WALL_HEIGHT_M = 2.2
+WALL_THICKNESS_M = 0.05
+CEILING_THICKNESS_M = 0.05
+HEAD_RADIUS_M = 0.10  # clearance the head needs above the head site
+TRAVEL_THRESHOLD_M = 1.0  # root travel that makes a clip locomotion
+TURN_THRESHOLD_DEG = 30.0
+CORRIDOR_CLEARANCE_M = 0.08  # free space between the demonstration's key bodies and a wall
+HAND_SITES = ("right_hand", "left_hand")
+KEY_SITE_INDEX = {"right_hand": 0, "left_hand": 1, "right_foot": 2, "left_foot": 3, "head": 4}
+
+
+@dataclass(frozen=True)
+class SceneSettings:
+    payload_kg: tuple[float, float] = (5.0, 15.0)
+    corridor_width_m: tuple[float, float] = (1.0, 1.6)
+    turn_jitter_deg: float = 5.0
+    ceiling_margin_m: tuple[float, float] = (0.05, 0.15)
+    goal_radius_m: tuple[float, float] = (0.10, 0.20)
+    goal_jitter_m: float = 0.05
+
+    @classmethod
+    def from_config(cls, cfg: dict[str, Any]) -> "SceneSettings":
+        return cls(**{k: tuple(v) if isinstance(v, list) else v for k, v in cfg.items()})
+
+
+@dataclass
+class Scene:
+    kind: str
+    payload_kg: float
+    params: dict[str, float] = field(default_factory=dict)
+    goal: np.ndarray | None = None  # (3,) world position of the target region's centre
+    walls: list[tuple[np.ndarray, np.ndarray]] = field(default_factory=list)  # corridor legs (start, end) of the centreline
+    clearance_geoms: tuple[str, ...] = ()
+
+    def apply(self, spec: mujoco.MjSpec) -> None:
+        """Add the scene's static geoms to the world body of ``spec``."""
+        world = spec.worldbody
+        names = []
+        width = self.params.get("corridor_width_m", 0.0)
+        for i, (a, b) in enumerate(self.walls):
+            direction = (b - a) / max(np.linalg.norm(b - a), 1e-9)
+            normal = np.array([-direction[1], direction[0]])
+            yaw = float(np.arctan2(direction[1], direction[0]))
+            half_length = 0.5 * float(np.linalg.norm(b - a)) + 0.5 * width
+            for side in (-1, 1):
+                centre = 0.5 * (a + b) + side * (0.5 * width + WALL_THICKNESS_M) * normal
+                name = f"scene_wall_{i}_{'left' if side > 0 else 'right'}"
+                world.add_geom(name=name, type=mujoco.mjtGeom.mjGEOM_BOX,
+                               size=[half_length, WALL_THICKNESS_M, WALL_HEIGHT_M / 2],
+                               pos=[centre[0], centre[1], WALL_HEIGHT_M / 2],
+                               quat=[np.cos(yaw / 2), 0.0, 0.0, np.sin(yaw / 2)], rgba=[0.6, 0.6, 0.65, 0.4])
+                names.append(name)
+        if self.kind == "low_clearance":
+            x0, x1 = self.params["passage_start_x"], self.params["passage_end_x"]
+            h = self.params["ceiling_height_m"]
+            world.add_geom(name="scene_ceiling", type=mujoco.mjtGeom.mjGEOM_BOX,
+                           size=[(x1 - x0) / 2, 1.0, CEILING_THICKNESS_M / 2],
+                           pos=[(x0 + x1) / 2, self.params["passage_centre_y"], h + CEILING_THICKNESS_M / 2],
+                           rgba=[0.7, 0.5, 0.3, 0.4])
+            names.append("scene_ceiling")
+        if self.goal is not None:
+            world.add_site(name="scene_goal", pos=self.goal.tolist(), size=[self.params["goal_radius_m"], 0, 0],
+                           rgba=[0.1, 0.8, 0.2, 0.4])
+        self.clearance_geoms = tuple(names)
+
+    def record(self) -> dict[str, float | str]:
+        """Flat parameters stored with each episode."""
+        out: dict[str, float | str] = {"scene": self.kind, "payload_kg": self.payload_kg, **self.params}
+        if self.goal is not None:
+            out.update(goal_x=float(self.goal[0]), goal_y=float(self.goal[1]), goal_z=float(self.goal[2]))
+        return out
+
+
+def root_yaw(qpos: np.ndarray) -> np.ndarray:
+    """Unwrapped heading (rad) of the pelvis: yaw of its forward (x) axis, from the free-joint quaternion."""
+    w, x, y, z = qpos[:, 3:7].T
+    forward_x, forward_y = 1 - 2 * (y * y + z * z), 2 * (x * y + w * z)
+    return np.unwrap(np.arctan2(forward_y, forward_x))
+
+
+def classify(qpos: np.ndarray) -> tuple[str, float]:
+    """Scene kind for a reference (root travel and heading change), and the turn in degrees."""
+    root_xy = qpos[:, :2]
+    if float(np.linalg.norm(root_xy[-1] - root_xy[0])) < TRAVEL_THRESHOLD_M:
+        return "target_region", 0.0
+    yaw = root_yaw(qpos)
+    turn = float(np.degrees(yaw[-15:].mean() - yaw[:15].mean()))
+    return ("corridor_corner" if abs(turn) >= TURN_THRESHOLD_DEG else "low_clearance"), turn
+
+
+def corridor_legs(start: np.ndarray, yaw_start: float, end: np.ndarray, yaw_end: float,
+                  margin_m: float = 0.5) -> list[tuple[np.ndarray, np.ndarray]]:
+    """Centrelines of the two corridor legs: the line through ``start`` along ``yaw_start`` and
+    the line through ``end`` along ``yaw_end`` meet at the corner (legs extended by a margin)."""
+    d1 = np.array([np.cos(yaw_start), np.sin(yaw_start)])
+    d2 = np.array([np.cos(yaw_end), np.sin(yaw_end)])
+    # start + a d1 = end - b d2  ->  [d1, d2] (a, b) = end - start
+    a, _ = np.linalg.solve(np.stack([d1, d2], axis=1), end - start)
+    corner = start + a * d1
+    return [(start - margin_m * d1, corner), (corner, end + margin_m * d2)]
+
+
+def _working_hand_target(category: str, key_positions: np.ndarray, root_xy: np.ndarray) -> np.ndarray:
+    hands = key_positions[:, [KEY_SITE_INDEX[h] for h in HAND_SITES]]  # (T, 2, 3)
+    if category == "overhead":
+        score = hands[..., 2]
+    elif category == "reach":
+        score = np.linalg.norm(hands[..., :2] - root_xy[:, None], axis=-1)
+    else:  # stoop/bend, crouch: hands lowest
+        score = -hands[..., 2]
+    t, h = np.unravel_index(np.argmax(score), score.shape)
+    return hands[t, h]
+
+
+def sample_scene(category: str, qpos: np.ndarray, key_positions: np.ndarray, rng: np.random.Generator,
+                 settings: SceneSettings = SceneSettings()) -> Scene:
+    """A scene around one reference clip (``qpos`` (T, 35), ``key_positions`` (T, 5, 3))."""
+    root_xy = qpos[:, :2]
+    kind, turn = classify(qpos)
+    payload = float(rng.uniform(*settings.payload_kg))
+    if kind == "corridor_corner":
+        width = float(rng.uniform(*settings.corridor_width_m))
+        yaw = root_yaw(qpos)
+        jitter = float(rng.uniform(-settings.turn_jitter_deg, settings.turn_jitter_deg))
+        legs = corridor_legs(root_xy[0], yaw[:15].mean(), root_xy[-1], yaw[-15:].mean() + np.radians(jitter))
+        needed = 2.0 * (_max_distance_to_legs(key_positions[..., :2], legs) + CORRIDOR_CLEARANCE_M)
+        width = max(width, needed)  # feasible: the demonstration fits with clearance to spare
+        return Scene(kind, payload, {"corridor_width_m": width, "turn_angle_deg": turn + jitter}, walls=legs)
+    if kind == "low_clearance":
+        head_peak = float(key_positions[:, KEY_SITE_INDEX["head"], 2].max())
+        margin = float(rng.uniform(*settings.ceiling_margin_m))
+        xs = root_xy[:, 0]
+        return Scene(kind, payload, {"ceiling_height_m": head_peak + HEAD_RADIUS_M + margin,
+                                     "passage_start_x": float(xs.min() + 0.5), "passage_end_x": float(xs.max() - 0.5),
+                                     "passage_centre_y": float(root_xy[:, 1].mean())})
+    goal = _working_hand_target(category, key_positions, root_xy) + rng.uniform(-1, 1, 3) * settings.goal_jitter_m
+    goal[2] = max(goal[2], 0.02)
+    return Scene(kind, payload, {"goal_radius_m": float(rng.uniform(*settings.goal_radius_m))}, goal=goal)
+
+
+def _distance_to_segment(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    ab = b - a
+    u = np.clip(((p - a) @ ab) / max(ab @ ab, 1e-12), 0.0, 1.0)
+    return np.linalg.norm(p - (a + u[..., None] * ab), axis=-1)
+
+
+def _max_distance_to_legs(xy: np.ndarray, legs: list[tuple[np.ndarray, np.ndarray]]) -> float:
+    return float(np.min(np.stack([_distance_to_segment(xy, a, b) for a, b in legs]), axis=0).max())
+
+
+def clearance_violations(scene: Scene, key_positions: np.ndarray) -> int:
+    """Steps in which the head is above the ceiling or a key body leaves the corridor."""
+    if scene.kind == "low_clearance":
+        head = key_positions[:, KEY_SITE_INDEX["head"]]
+        inside = (head[:, 0] >= scene.params["passage_start_x"]) & (head[:, 0] <= scene.params["passage_end_x"])
+        return int(np.sum(inside & (head[:, 2] + HEAD_RADIUS_M > scene.params["ceiling_height_m"])))
+    if scene.kind == "corridor_corner":
+        distance = np.min(np.stack([_distance_to_segment(key_positions[..., :2], a, b) for a, b in scene.walls]), axis=0)
+        return int(np.sum((distance > 0.5 * scene.params["corridor_width_m"]).any(axis=1)))
+    return 0
+
+
+def goal_error(scene: Scene, key_positions: np.ndarray, pelvis_xy: np.ndarray, ref_final_xy: np.ndarray) -> float:
+    """Target region: closest approach of a hand to the goal, minus the radius (0 = reached);
+    locomotion: final pelvis distance to the reference's end point."""
+    if scene.goal is None:
+        return float(np.linalg.norm(pelvis_xy[-1] - ref_final_xy))
+    hands = key_positions[:, [KEY_SITE_INDEX[h] for h in HAND_SITES]]
+    closest = float(np.linalg.norm(hands - scene.goal, axis=-1).min())
+    return max(0.0, closest - scene.params["goal_radius_m"])
+
+
+def task_metrics(scene: Scene, key_positions: np.ndarray, pelvis_xy: np.ndarray, ref_key_positions: np.ndarray,
+                 ref_pelvis_xy: np.ndarray) -> dict[str, float]:
+    """Goal error, trajectory deviation (root, key bodies) and clearance violations of a rollout.
+
+    Arrays cover the executed steps; deviations compare with the same reference steps.
+    """
+    n = len(key_positions)
+    root_dev = np.linalg.norm(pelvis_xy - ref_pelvis_xy[:n], axis=-1)
+    key_dev = np.linalg.norm(key_positions - ref_key_positions[:n], axis=-1)
+    return {
+        "goal_error_m": goal_error(scene, key_positions, pelvis_xy, ref_pelvis_xy[-1]),
+        "root_deviation_m": float(root_dev.mean()),
+        "key_deviation_m": float(key_dev.mean()),
+        "clearance_violations": clearance_violations(scene, key_positions),
+    }
