@@ -33,7 +33,7 @@ def workdir(tmp_path_factory) -> Path:
 
 @pytest.mark.slow
 def test_smoke_workflow_builds_clips_and_subjects(workdir):
-    snakemake(workdir, "--configfile", "config/smoke.yaml", "all")
+    snakemake(workdir, "all", "--configfile", "config/smoke.yaml")
     index = pd.read_parquet(workdir / "results/clips/index.parquet")
     for column in ("clip_id", "subject_id", "category", "source", "split", "start_frame", "n_frames", "fps"):
         assert column in index.columns
@@ -56,7 +56,7 @@ def test_smoke_workflow_builds_clips_and_subjects(workdir):
 @pytest.mark.slow
 def test_rerun_is_a_no_op_and_deterministic(workdir):
     before = pd.read_parquet(workdir / "results/clips/index.parquet")
-    result = snakemake(workdir, "--configfile", "config/smoke.yaml", "all", "-n")
+    result = snakemake(workdir, "all", "-n", "--configfile", "config/smoke.yaml")
     assert "Nothing to be done" in result.stdout + result.stderr
     first = np.load(before.path.iloc[0].replace("results/", str(workdir / "results") + "/", 1)
                     if not Path(before.path.iloc[0]).is_absolute() else before.path.iloc[0])
