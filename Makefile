@@ -23,7 +23,8 @@ system-deps:
 	if [ -n "$$missing" ]; then echo "installing Debian packages:$$missing"; \
 	  apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq $$missing; fi
 
-DEBIAN_PACKAGES :=
+# Mesa EGL for MuJoCo's offscreen renderer (MUJOCO_GL=egl, no GPU needed).
+DEBIAN_PACKAGES := libegl1 libegl-mesa0 libgl1-mesa-dri
 
 $(STAMP): requirements.lock pyproject.toml | system-deps
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)

@@ -14,6 +14,7 @@ validate(config, "workflow/schemas/config.schema.yaml")
 include: "workflow/rules/common.smk"
 include: "workflow/rules/data.smk"
 include: "workflow/rules/body.smk"
+include: "workflow/rules/report.smk"
 
 
 rule all:
@@ -22,3 +23,4 @@ rule all:
         rules.clips.output.index,
         rules.subjects.output.table,
         rules.retarget.output.index,
+        rules.postures.output.postures,

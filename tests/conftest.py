@@ -3,12 +3,15 @@
 from __future__ import annotations
 
 import json
+import os
 from pathlib import Path
 
 import numpy as np
 import pytest
 
 from ergorl.data.amass import save_amass
+
+os.environ.setdefault("MUJOCO_GL", "egl")  # offscreen rendering without a display or GPU
 
 
 def smooth_motion(n: int, fps: float, seed: int = 0) -> dict[str, np.ndarray]:

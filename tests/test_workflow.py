@@ -32,7 +32,7 @@ def workdir(tmp_path_factory) -> Path:
 
 
 @pytest.mark.slow
-def test_smoke_workflow_builds_clips_and_subjects(workdir):
+def test_smoke_workflow_builds_everything(workdir):
     snakemake(workdir, "all", "--configfile", "config/smoke.yaml")
     index = pd.read_parquet(workdir / "results/clips/index.parquet")
     for column in ("clip_id", "subject_id", "category", "source", "split", "start_frame", "n_frames", "fps"):
@@ -48,7 +48,12 @@ def test_smoke_workflow_builds_clips_and_subjects(workdir):
     subjects = pd.read_parquet(workdir / "results/subjects/subjects.parquet")
     assert set(subjects.subject_id) == set(index.subject_id)
     assert subjects.stature_m.between(1.4, 2.0).all() and subjects.mass_kg.between(40, 130).all()
-    for rel in ("results/data/body_models/smpl/SMPL_NEUTRAL.pkl", "results/data/babel/train.json",
+    retarget = pd.read_parquet(workdir / "results/retarget/index.parquet")
+    assert set(retarget.clip_id) == set(index.clip_id)
+    assert (retarget.limit_violations == 0).all() and retarget.ik_err_mean_cm.mean() < 3.0
+    assert {f"{s}.xml" for s in subjects.subject_id} <= {p.name for p in (workdir / "results/humanoids").iterdir()}
+    for rel in ("results/figures/postures.png", "results/figures/retarget_check.png",
+                "results/data/body_models/smpl/SMPL_NEUTRAL.pkl", "results/data/babel/train.json",
                 "logs/data/clips.log", "benchmarks/data/clips.tsv"):
         assert (workdir / rel).is_file(), rel
 

@@ -1,0 +1,21 @@
+"""Offscreen rendering of the humanoid (Mesa EGL backend, no GPU)."""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+
+from ergorl.sim.humanoid import build_humanoid, stand_qpos
+from ergorl.sim.render import render_states
+
+
+def test_render_standing_and_bent_bodies_differ():
+    model = build_humanoid(None).compile()
+    standing = stand_qpos(model)
+    bent = standing.copy()
+    bent[7 + 1] = 1.0  # abdomen_y: trunk flexion
+    images = render_states(model, [standing, bent], width=160, height=200)
+    assert images[0].shape == (200, 160, 3) and images[0].dtype == np.uint8
+    assert images[0].std() > 10  # not a blank frame
+    assert np.abs(images[0].astype(int) - images[1].astype(int)).mean() > 1.0
+    assert isinstance(model, mujoco.MjModel)
