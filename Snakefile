@@ -14,6 +14,7 @@ validate(config, "workflow/schemas/config.schema.yaml")
 include: "workflow/rules/common.smk"
 include: "workflow/rules/data.smk"
 include: "workflow/rules/body.smk"
+include: "workflow/rules/sim.smk"
 include: "workflow/rules/report.smk"
 
 
@@ -24,3 +25,4 @@ rule all:
         rules.subjects.output.table,
         rules.retarget.output.index,
         rules.postures.output.postures,
+        rules.reference_rollouts.output.summary,

@@ -50,3 +50,22 @@ selection:
 
 subjects:
   overrides_tsv: null        # TSV of per-subject descriptor overrides; null = none (embedded: generated)
+
+scenes:                      # construction-like layouts built around each reference clip
+  per_clip: 3                # randomised scenes (episodes) per clip for reference_rollouts
+  payload_kg: [5.0, 15.0]    # virtual payload at the hands (constant downward force)
+  corridor_width_m: [1.0, 1.6]
+  turn_jitter_deg: 5.0       # random change of the corridor's second leg
+  ceiling_margin_m: [0.05, 0.15]   # ceiling above the demonstration's peak head height
+  goal_radius_m: [0.10, 0.20]
+  goal_jitter_m: 0.05
+
+safety:                      # hard terminations
+  joint_limit_tolerance_rad: 0.05
+  lumbar_limit_n: 6400.0     # L5/S1 compression limit (NIOSH maximum permissible limit)
+  lumbar_action_limit_n: 3400.0   # action limit: logged, not a termination
+  fall_pelvis_height_m: 0.45
+  fall_head_height_m: 0.6
+  com_outside_grace_s: 0.5   # COM may leave the support polygon this long (e.g. a step)
+  support_lost_grace_s: 0.5  # no foot on the floor for longer than this = support lost
+  support_buffer_m: 0.01

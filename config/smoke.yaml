@@ -10,3 +10,5 @@ embedded:
   val_fraction: 0.25
 clips:
   stride_frames: 120
+scenes:
+  per_clip: 2

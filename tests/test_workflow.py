@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import shutil
 import subprocess
 import sys
@@ -52,6 +53,16 @@ def test_smoke_workflow_builds_everything(workdir):
     assert set(retarget.clip_id) == set(index.clip_id)
     assert (retarget.limit_violations == 0).all() and retarget.ik_err_mean_cm.mean() < 3.0
     assert {f"{s}.xml" for s in subjects.subject_id} <= {p.name for p in (workdir / "results/humanoids").iterdir()}
+    rto = pd.read_parquet(workdir / "results/rto/rollouts.parquet")
+    assert len(rto) == 2 * len(retarget)  # smoke: scenes.per_clip = 2
+    assert set(rto.scene) <= {"corridor_corner", "low_clearance", "target_region"}
+    assert rto.payload_kg.between(5, 15).all()
+    assert set(rto.termination_reason) <= {"none", "joint_limit", "lumbar_overload", "fall", "non_foot_contact",
+                                           "com_outside_support", "support_lost", "physics_divergence"}
+    assert (rto.termination_reason == "none").eq(rto.success).all()
+    assert not (workdir / "results/rto/failed.tsv").read_text().strip().split("\n")[1:]  # no clip crashed
+    summary = json.loads((workdir / "results/rto/summary.json").read_text())
+    assert summary["episodes"] == len(rto) and 0.0 <= summary["success_rate"] <= 1.0
     for rel in ("results/figures/postures.png", "results/figures/retarget_check.png",
                 "results/data/body_models/smpl/SMPL_NEUTRAL.pkl", "results/data/babel/train.json",
                 "logs/data/clips.log", "benchmarks/data/clips.tsv"):

@@ -3,6 +3,11 @@ description: ErgoRL workflow configuration (documented in config/README.md)
 type: object
 additionalProperties: false
 definitions:
+  range:
+    type: array
+    items: {type: number, minimum: 0}
+    minItems: 2
+    maxItems: 2
   matcher:
     type: object
     additionalProperties: false
@@ -80,4 +85,29 @@ properties:
     default: {}
     properties:
       overrides_tsv: {type: ["string", "null"], default: null}
+  scenes:
+    type: object
+    additionalProperties: false
+    default: {}
+    properties:
+      per_clip: {type: integer, minimum: 1, default: 3}
+      payload_kg: {$ref: "#/definitions/range", default: [5.0, 15.0]}
+      corridor_width_m: {$ref: "#/definitions/range", default: [1.0, 1.6]}
+      turn_jitter_deg: {type: number, minimum: 0, default: 5.0}
+      ceiling_margin_m: {$ref: "#/definitions/range", default: [0.05, 0.15]}
+      goal_radius_m: {$ref: "#/definitions/range", default: [0.10, 0.20]}
+      goal_jitter_m: {type: number, minimum: 0, default: 0.05}
+  safety:
+    type: object
+    additionalProperties: false
+    default: {}
+    properties:
+      joint_limit_tolerance_rad: {type: number, minimum: 0, default: 0.05}
+      lumbar_limit_n: {type: number, exclusiveMinimum: 0, default: 6400.0}
+      lumbar_action_limit_n: {type: number, exclusiveMinimum: 0, default: 3400.0}
+      fall_pelvis_height_m: {type: number, minimum: 0, default: 0.45}
+      fall_head_height_m: {type: number, minimum: 0, default: 0.6}
+      com_outside_grace_s: {type: number, minimum: 0, default: 0.5}
+      support_lost_grace_s: {type: number, minimum: 0, default: 0.5}
+      support_buffer_m: {type: number, minimum: 0, default: 0.01}
 required: [selection]

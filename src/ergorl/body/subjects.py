@@ -38,8 +38,11 @@ ROM_NORMS_DEG = {
     "rom_trunk_rotation_deg": 45.0, "rom_neck_flexion_deg": 45.0, "rom_neck_extension_deg": 45.0,
     "rom_shoulder_flexion_deg": 180.0, "rom_shoulder_abduction_deg": 180.0, "rom_elbow_flexion_deg": 150.0,
     "rom_hip_flexion_deg": 120.0, "rom_hip_extension_deg": 30.0, "rom_knee_flexion_deg": 135.0,
-    "rom_ankle_dorsiflexion_deg": 20.0, "rom_ankle_plantarflexion_deg": 50.0,
+    "rom_ankle_dorsiflexion_deg": 40.0, "rom_ankle_plantarflexion_deg": 50.0,
 }
+# Ankle dorsiflexion is the weight-bearing (lunge) range, typically 35-45 deg (Konor et al. 2012;
+# unverified here), not the passive straight-knee AAOS norm of 20 deg, which would forbid the
+# squats and crouches the study simulates.
 # ROM is larger in females (Soucie et al. 2011); a modest factor, overridable per subject.
 ROM_SEX_FACTOR = {"female": 1.05, "male": 0.97, "neutral": 1.0}
 ROM_MAX_DEG = {"rom_shoulder_flexion_deg": 180.0, "rom_shoulder_abduction_deg": 180.0}  # anatomical ceilings

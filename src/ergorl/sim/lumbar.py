@@ -42,9 +42,10 @@ MAX_PERMISSIBLE_LIMIT_N = 6400.0  # NIOSH 1981 maximum permissible limit
 _AXIS_TOLERANCE = 1e-9
 
 
-@dataclass(frozen=True)
+@dataclass(slots=True)
 class LumbarLoad:
-    """The L5/S1 wrench (upper body on pelvis, site frame) and its compression proxy."""
+    """The L5/S1 wrench (upper body on pelvis, site frame) and its compression proxy; a fresh one
+    per evaluation (not frozen: that costs a microsecond per step), treat as read-only."""
 
     force_local: np.ndarray  # (3,) N
     torque_local: np.ndarray  # (3,) N m, about the L5/S1 site
@@ -63,7 +64,12 @@ def l5s1_compression(force_local: np.ndarray, torque_local: np.ndarray, moment_a
 
 
 class LumbarWrench:
-    """Per-step L5/S1 wrench with the ids and buffers resolved once per model."""
+    """Per-step L5/S1 wrench with the ids, buffers and array views resolved once.
+
+    The views into ``data`` (rows of ``cfrc_int``, ``site_xpos``, ...) are taken on the first
+    call with a given ``MjData`` and reused while it stays the same object: MjData arrays never
+    move, and skipping the per-access wrapper objects is a measurable share of the step cost.
+    """
 
     def __init__(self, model: mujoco.MjModel, moment_arm_m: float = MOMENT_ARM_M) -> None:
         self.model = model
@@ -75,18 +81,26 @@ class LumbarWrench:
             raise ValueError(f"site {L5S1_SITE!r} must sit on the {TORSO_BODY!r} body")
         _check_flexion_axis(model, self.site)
         self._wrench = np.zeros(6)
+        self._data: mujoco.MjData | None = None
+        self._views: tuple[np.ndarray, ...] = ()
 
     def __call__(self, data: mujoco.MjData, compute: bool = True) -> LumbarLoad:
         """The current load; ``compute=False`` reuses a ``cfrc_int`` already computed by
         ``mj_rnePostConstraint`` (or by force/torque sensors) for this state."""
+        if data is not self._data:
+            self._bind(data)
         if compute:
             mujoco.mj_rnePostConstraint(self.model, data)
-        mujoco.mju_transformSpatial(self._wrench, data.cfrc_int[self.torso], 1, data.site_xpos[self.site],
-                                    data.subtree_com[self.root], data.site_xmat[self.site])
-        torque = -self._wrench[:3]
-        force = -self._wrench[3:]
-        compression = -force[AXIAL_AXIS] + abs(torque[FLEXION_AXIS]) / self.moment_arm_m
-        return LumbarLoad(force, torque, float(compression))
+        interaction, site_pos, subtree_com, site_mat = self._views
+        mujoco.mju_transformSpatial(self._wrench, interaction, 1, site_pos, subtree_com, site_mat)
+        wrench = -self._wrench  # [torque, force] of the upper body on the pelvis
+        _, flexion, _, _, _, axial = wrench.tolist()
+        return LumbarLoad(wrench[3:], wrench[:3], -axial + abs(flexion) / self.moment_arm_m)
+
+    def _bind(self, data: mujoco.MjData) -> None:
+        self._data = data
+        self._views = (data.cfrc_int[self.torso], data.site_xpos[self.site], data.subtree_com[self.root],
+                       data.site_xmat[self.site])
 
 
 def _check_flexion_axis(model: mujoco.MjModel, site: int) -> None:

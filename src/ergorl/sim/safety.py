@@ -25,21 +25,22 @@ in this order:
 ``support_lost``
     No sole-floor contact for longer than ``support_lost_grace_s`` (walking keeps a foot down).
 ``com_outside_support``
-    The whole-body COM (``subtree_com`` of the root body) projected on the floor outside the
-    support polygon for longer than ``com_outside_grace_s`` (a walking step may leave it briefly).
+    The centre of gravity projected on the floor outside the support polygon for longer than
+    ``com_outside_grace_s`` (a walking step may leave it briefly). Centre of gravity: the
+    whole-body COM (``subtree_com`` of the root body) combined with the payload, i.e. the downward
+    ``xfrc_applied`` forces present at :meth:`SafetyMonitor.reset` as point weights.
     Support polygon: convex hull of the sole-floor contact points; fewer than three distinct or
     collinear points are widened by a square of ``support_buffer_m`` around each point. Without
     any support contact the COM counts as outside.
 
-The quantities measured on the way (lumbar load, COM, support area and COM margin, contacts)
-are kept in :attr:`SafetyMonitor.reading` for recording, so they are computed once per step.
+The quantities measured on the way (lumbar load, COM, support polygon and COM margin, feet in
+contact) are kept in :attr:`SafetyMonitor.reading` for recording, so they are computed once per step.
 """
 
 from __future__ import annotations
 
-import logging
 import math
-from collections.abc import Mapping
+from collections.abc import Iterator, Mapping
 from dataclasses import dataclass, fields
 from typing import Any
 
@@ -49,8 +50,6 @@ import numpy as np
 from ergorl.errors import ConfigError
 from ergorl.sim.humanoid import FLOOR_GEOM, SOLE_GEOMS
 from ergorl.sim.lumbar import ACTION_LIMIT_N, MAX_PERMISSIBLE_LIMIT_N, LumbarLoad, LumbarWrench
-
-log = logging.getLogger(__name__)
 
 PHYSICS_DIVERGENCE = "physics_divergence"
 JOINT_LIMIT = "joint_limit"
@@ -64,10 +63,9 @@ REASONS: tuple[str, ...] = (PHYSICS_DIVERGENCE, JOINT_LIMIT, FALL, NON_FOOT_CONT
 
 ROOT_BODY = "pelvis"
 HEAD_SITE = "head"
-FREE_JOINT_QPOS = 7  # hinge coordinates start after the root's position and quaternion
 _DEGENERATE_AREA_M2 = 1e-8
-_CROSS_EPS = 1e-12
-_NO_CONTACT = np.zeros(0, dtype=np.int64)
+_MIN_BUFFER_M = 1e-6
+SUPPORT_REUSE_TOLERANCE_M = 1e-4  # contact points moving less than this keep the last support polygon
 
 
 @dataclass(frozen=True)
@@ -101,132 +99,238 @@ class SafetyLimits:
 
 
 # ============================================================================== support polygon
+# Pure-Python geometry: with the handful of contact points of one step (8 when both soles are
+# flat), float arithmetic on lists is several times faster than numpy calls or
+# ``scipy.spatial.ConvexHull`` (~30 us per call); the tests compare both.
+
+Point = tuple[float, float]
 
 
 @dataclass(frozen=True)
 class SupportPolygon:
-    """A convex polygon on the floor: counter-clockwise vertices (k, 2) and area."""
+    """A convex polygon on the floor: counter-clockwise vertices and area."""
 
-    vertices: np.ndarray
+    vertices: tuple[Point, ...]
     area_m2: float
 
-    def margin(self, point_xy: np.ndarray) -> float:
-        """Signed distance of a point to the polygon boundary: positive inside, negative outside."""
+    def edges(self) -> Iterator[tuple[Point, Point]]:
         v = self.vertices
-        edge = np.roll(v, -1, axis=0) - v
-        rel = point_xy - v
-        length = np.hypot(edge[:, 0], edge[:, 1])
-        inside_distance = (edge[:, 0] * rel[:, 1] - edge[:, 1] * rel[:, 0]) / length  # left of CCW edges
-        nearest = float(inside_distance.min())
+        return zip(v, v[1:] + v[:1])
+
+    def margin(self, x: float, y: float) -> float:
+        """Signed distance of the point (x, y) to the polygon boundary: positive inside, negative outside."""
+        nearest = math.inf
+        for (x0, y0), (x1, y1) in self.edges():
+            ex, ey = x1 - x0, y1 - y0
+            distance = (ex * (y - y0) - ey * (x - x0)) / math.hypot(ex, ey)  # to the edge's line, + on its left
+            if distance < nearest:
+                nearest = distance
         if nearest >= 0.0:
             return nearest
-        t = np.clip((rel[:, 0] * edge[:, 0] + rel[:, 1] * edge[:, 1]) / (length * length), 0.0, 1.0)
-        gap = rel - t[:, None] * edge
-        return -float(np.hypot(gap[:, 0], gap[:, 1]).min())
+        return -min(_segment_distance(x, y, a, b) for a, b in self.edges())
 
 
-def convex_hull(points: np.ndarray) -> np.ndarray:
-    """Counter-clockwise hull vertices of 2-D points (Andrew's monotone chain; collinear points
-    dropped). For the few contact points per step this beats ``scipy.spatial.ConvexHull`` by ~5x
-    and, unlike Qhull, accepts 1-2 points and collinear sets (returning 1-2 vertices)."""
-    pts = sorted(set(map(tuple, points.tolist())))
+def _segment_distance(x: float, y: float, a: Point, b: Point) -> float:
+    ex, ey = b[0] - a[0], b[1] - a[1]
+    rx, ry = x - a[0], y - a[1]
+    t = min(1.0, max(0.0, (rx * ex + ry * ey) / (ex * ex + ey * ey)))
+    return math.hypot(rx - t * ex, ry - t * ey)
+
+
+def _half_hull(points: list[Point]) -> list[Point]:
+    """One monotone chain: drops every point that does not make a strict left turn."""
+    chain: list[Point] = []
+    for p in points:
+        px, py = p
+        while len(chain) >= 2:
+            (ox, oy), (ax, ay) = chain[-2], chain[-1]
+            if (ax - ox) * (py - oy) - (ay - oy) * (px - ox) > 0.0:  # exact sign: no tolerance, which
+                break  # would drop the wrong one of three nearly collinear points
+            chain.pop()
+        chain.append(p)
+    return chain
+
+
+def convex_hull(points: list[Point]) -> list[Point]:
+    """Counter-clockwise hull vertices (Andrew's monotone chain); collinear and repeated points are
+    dropped, so one or two distinct (or only collinear) points give fewer than three vertices."""
+    pts = sorted(points)
     if len(pts) < 3:
-        return np.array(pts, dtype=float).reshape(-1, 2)
-
-    def half(sequence: list[tuple[float, float]]) -> list[tuple[float, float]]:
-        chain: list[tuple[float, float]] = []
-        for p in sequence:
-            while len(chain) >= 2 and _cross(chain[-2], chain[-1], p) <= _CROSS_EPS:
-                chain.pop()
-            chain.append(p)
-        return chain
-
-    lower, upper = half(pts), half(pts[::-1])
-    return np.array(lower[:-1] + upper[:-1], dtype=float)
+        return pts
+    return _half_hull(pts)[:-1] + _half_hull(pts[::-1])[:-1]
 
 
-def _cross(o: tuple[float, float], a: tuple[float, float], b: tuple[float, float]) -> float:
-    return (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
+def polygon_area(vertices: list[Point] | tuple[Point, ...]) -> float:
+    """Shoelace area of counter-clockwise vertices."""
+    twice = 0.0
+    for (x0, y0), (x1, y1) in zip(vertices, vertices[1:] + vertices[:1]):
+        twice += x0 * y1 - x1 * y0
+    return 0.5 * twice
 
 
-def _polygon_area(vertices: np.ndarray) -> float:
-    x, y = vertices[:, 0], vertices[:, 1]
-    return 0.5 * float(np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1)))
+_BUFFER_CORNERS = ((-1.0, -1.0), (1.0, -1.0), (1.0, 1.0), (-1.0, 1.0))
 
 
-def support_polygon(points_xy: np.ndarray, buffer_m: float = SafetyLimits.support_buffer_m) -> SupportPolygon | None:
+def support_polygon(points_xy: list[Point], buffer_m: float = SafetyLimits.support_buffer_m) -> SupportPolygon | None:
     """Convex hull of floor contact points (``None`` without points). Degenerate sets (one or two
     distinct points, collinear points) get a square of half-width ``buffer_m`` around each point."""
-    if len(points_xy) == 0:
+    if not points_xy:
         return None
     vertices = convex_hull(points_xy)
-    area = _polygon_area(vertices) if len(vertices) >= 3 else 0.0
+    area = polygon_area(vertices) if len(vertices) >= 3 else 0.0
     if area <= _DEGENERATE_AREA_M2:
-        corners = np.array([[-1.0, -1.0], [1.0, -1.0], [1.0, 1.0], [-1.0, 1.0]]) * max(buffer_m, 1e-6)
-        vertices = convex_hull((points_xy[:, None, :] + corners[None]).reshape(-1, 2))
-        area = _polygon_area(vertices)
-    return SupportPolygon(vertices, area)
+        b = max(buffer_m, _MIN_BUFFER_M)
+        vertices = convex_hull([(x + b * cx, y + b * cy) for x, y in points_xy for cx, cy in _BUFFER_CORNERS])
+        area = polygon_area(vertices)
+    return SupportPolygon(tuple(vertices), area)
 
 
 # ================================================================================ floor contacts
 
+# Contact classes of a (geom1, geom2) pair, looked up in a nested-list table by both geom ids.
+_NOT_FLOOR, _OTHER_ON_FLOOR = -1, -2  # else: the foot index of the sole on the floor
+
 
 class FloorContacts:
-    """Vectorised selection of the floor contacts of one state, ids resolved once per model."""
+    """The floor contacts of one state: one Python pass over the (few) contacts, no numpy calls."""
 
     def __init__(self, model: mujoco.MjModel) -> None:
-        self.floor = model.geom(FLOOR_GEOM).id
-        sole_ids = [model.geom(name).id for name in SOLE_GEOMS]
-        self.foot_of_geom = np.full(model.ngeom, -1, dtype=np.int64)  # sole geom -> foot index, else -1
-        self.foot_of_geom[sole_ids] = np.arange(len(sole_ids))
-        self.n_feet = len(sole_ids)
-        self.index = _NO_CONTACT  # contact ids touching the floor
-        self.foot = _NO_CONTACT  # per floor contact: foot index or -1
+        floor = model.geom(FLOOR_GEOM).id
+        self.n_feet = len(SOLE_GEOMS)
+        table = np.full((model.ngeom, model.ngeom), _NOT_FLOOR, dtype=np.int64)
+        table[floor, :] = table[:, floor] = _OTHER_ON_FLOOR
+        for foot, name in enumerate(SOLE_GEOMS):
+            sole = model.geom(name).id
+            table[floor, sole] = table[sole, floor] = foot
+        table[floor, floor] = _NOT_FLOOR
+        self._table: list[list[int]] = table.tolist()
+        self.non_foot = False  # a non-sole geom touches the floor
+        self.points: list[Point] = []  # sole-floor contact points (x, y)
+        self.feet_in_contact: tuple[bool, ...] = (False,) * self.n_feet
+        self._foot_points: list[list[tuple[float, float, float]]] = [[] for _ in range(self.n_feet)]
 
     def update(self, data: mujoco.MjData) -> None:
-        """Select this state's floor contacts (``index``) and which foot each belongs to (``foot``)."""
-        if data.ncon == 0:
-            self.index = self.foot = _NO_CONTACT
-            return
-        geom = data.contact.geom
-        with_floor = geom == self.floor
-        touching = with_floor[:, 0] | with_floor[:, 1]
-        self.index = np.flatnonzero(touching)
-        other = np.where(with_floor[self.index, 0], geom[self.index, 1], geom[self.index, 0])
-        self.foot = self.foot_of_geom[other]
+        """Classify this state's contacts."""
+        table = self._table
+        non_foot = False
+        points: list[Point] = []
+        foot_points: list[list[tuple[float, float, float]]] = [[] for _ in range(self.n_feet)]
+        if data.ncon:
+            contact = data.contact
+            for (g1, g2), (x, y, z) in zip(contact.geom.tolist(), contact.pos.tolist()):
+                foot = table[g1][g2]
+                if foot >= 0:
+                    foot_points[foot].append((x, y, z))
+                    points.append((x, y))
+                elif foot == _OTHER_ON_FLOOR:
+                    non_foot = True
+        self.non_foot = non_foot
+        self.points = points
+        self._foot_points = foot_points
+        self.feet_in_contact = tuple(map(bool, foot_points))
 
-    @property
-    def non_foot(self) -> bool:
-        return bool((self.foot < 0).any())
+    def centroid(self, foot: int) -> tuple[float, float, float]:
+        """Mean position of one foot's floor contact points (that foot must be in contact)."""
+        mine = self._foot_points[foot]
+        n = len(mine)
+        xs, ys, zs = zip(*mine)
+        return sum(xs) / n, sum(ys) / n, sum(zs) / n
 
-    def sole_points(self, data: mujoco.MjData) -> np.ndarray:
-        """(n, 2) floor positions of the sole contacts."""
-        if len(self.index) == 0:
-            return np.zeros((0, 2))
-        return data.contact.pos[self.index[self.foot >= 0], :2]
 
-    def feet_in_contact(self) -> np.ndarray:
-        """(n_feet,) bool: which soles touch the floor."""
-        return np.bincount(self.foot[self.foot >= 0], minlength=self.n_feet) > 0
+class SoleFootprints:
+    """Ground footprints of the soles in contact: the four bottom corners of each contacting sole
+    box, projected on the floor. The support polygon is their convex hull (the standard
+    footprint-based support area); raw contact points would shrink it to an edge whenever a
+    loaded sole tilts by a fraction of a degree under PD sag, although the foot is still flat."""
+
+    def __init__(self, model: mujoco.MjModel) -> None:
+        self._ids = [model.geom(name).id for name in SOLE_GEOMS]
+        self._corners = [np.array([[sx, sy, -1.0] for sx in (-1.0, 1.0) for sy in (-1.0, 1.0)]) * model.geom_size[g]
+                         for g in self._ids]
+
+    def points(self, data: mujoco.MjData, feet_in_contact: tuple[bool, ...]) -> list[Point]:
+        out: list[Point] = []
+        for geom, corners, touching in zip(self._ids, self._corners, feet_in_contact):
+            if touching:
+                world = data.geom_xpos[geom] + corners @ data.geom_xmat[geom].reshape(3, 3).T
+                out += [(x, y) for x, y in world[:, :2].tolist()]
+        return out
+
+
+class SupportCache:
+    """The support polygon of the current contacts, rebuilt only when a contact point moved by
+    more than ``tolerance_m`` from the points it was built from (or the contact count changed):
+    in stance the sole corners stay put, so the hull is reused (error below the tolerance)."""
+
+    def __init__(self, buffer_m: float, tolerance_m: float = SUPPORT_REUSE_TOLERANCE_M) -> None:
+        self.buffer_m = buffer_m
+        self.tolerance_m = tolerance_m
+        self._points: list[Point] = []
+        self._polygon: SupportPolygon | None = None
+
+    def clear(self) -> None:
+        self._points, self._polygon = [], None
+
+    def polygon(self, points: list[Point]) -> SupportPolygon | None:
+        """The support polygon of these contact points (``None`` without points)."""
+        if not self._same(points):
+            self._points = points
+            self._polygon = support_polygon(points, self.buffer_m)
+        return self._polygon
+
+    def _same(self, points: list[Point]) -> bool:
+        tol = self.tolerance_m
+        return len(points) == len(self._points) and all(
+            abs(x0 - x1) <= tol and abs(y0 - y1) <= tol for (x0, y0), (x1, y1) in zip(points, self._points))
 
 
 # =================================================================================== the monitor
 
 
-@dataclass(frozen=True)
+@dataclass(slots=True)
 class SafetyReading:
-    """What one check measured (all in world frame unless noted)."""
+    """What one check measured (world frame); a fresh one per check, treat as read-only."""
 
     lumbar: LumbarLoad | None
-    com: np.ndarray  # (3,) whole-body COM
+    com: tuple[float, float, float]  # whole-body COM
+    balance_com: tuple[float, float, float]  # body + payload centre of gravity (what the support check uses)
     support: SupportPolygon | None
-    com_margin_m: float  # signed distance of the COM to the support boundary (+ inside; -inf: no support)
-    feet_in_contact: np.ndarray  # (n_feet,) bool
+    com_margin_m: float  # signed distance of balance_com to the support boundary (+ inside; -inf: no support)
+    feet_in_contact: tuple[bool, ...]  # per sole (SOLE_GEOMS order)
     above_action_limit: bool
 
 
-_NAN3 = np.full(3, np.nan)
-DIVERGED_READING = SafetyReading(None, _NAN3, None, math.nan, np.zeros(2, dtype=bool), False)
+_NAN3 = (math.nan, math.nan, math.nan)
+DIVERGED_READING = SafetyReading(None, _NAN3, _NAN3, None, math.nan, (False,) * len(SOLE_GEOMS), False)
+
+
+class _GraceTimer:
+    """How long a condition has held without interruption."""
+
+    def __init__(self) -> None:
+        self.since: float | None = None
+
+    def update(self, holds: bool, t_s: float) -> float:
+        if not holds:
+            self.since = None
+            return 0.0
+        if self.since is None:
+            self.since = t_s
+        return t_s - self.since
+
+
+@dataclass(frozen=True)
+class _StateViews:
+    """Views into one MjData's fixed-size arrays (valid as long as that MjData lives)."""
+
+    qpos: np.ndarray
+    qvel: np.ndarray
+    qacc: np.ndarray
+    hinges: np.ndarray
+    warnings: np.ndarray
+    com: np.ndarray
+    pelvis: np.ndarray
+    head: np.ndarray
 
 
 class SafetyMonitor:
@@ -238,98 +342,111 @@ class SafetyMonitor:
         self.limits = limits
         self.lumbar = LumbarWrench(model)
         self.contacts = FloorContacts(model)
+        self.support = SupportCache(limits.support_buffer_m)
+        self.footprints = SoleFootprints(model)
         self.root = model.body(ROOT_BODY).id
         self.head_site = model.site(HEAD_SITE).id
         hinges = np.flatnonzero(model.jnt_type == mujoco.mjtJoint.mjJNT_HINGE)
-        self.hinge_qpos = model.jnt_qposadr[hinges]
-        self._hinge_slice = _contiguous_slice(self.hinge_qpos)
+        self.hinge_qpos = _as_slice(model.jnt_qposadr[hinges])
         lo, hi = model.jnt_range[hinges].T
         self.hinge_low = lo - limits.joint_limit_tolerance_rad
         self.hinge_high = hi + limits.joint_limit_tolerance_rad
+        self._data: mujoco.MjData | None = None
+        self._views: _StateViews | None = None
         self._warnings_at_reset = 0
-        self._com_outside_since: float | None = None
-        self._unsupported_since: float | None = None
-        self.action_limit_exceeded = False  # any step above the action limit since reset
+        self._loads: list[tuple[np.ndarray, float]] = []  # (COM view of a loaded body, downward force N)
+        self._body_weight_n = 0.0
+        self._com_outside = _GraceTimer()
+        self._unsupported = _GraceTimer()
+        self.action_limit_exceeded = False  # any check above the action limit since reset
         self.reading: SafetyReading = DIVERGED_READING
 
     def reset(self, data: mujoco.MjData) -> None:
-        """Start an episode: remember the warning counters, clear the grace timers and flags."""
-        self._warnings_at_reset = _warning_total(data)
-        self._com_outside_since = None
-        self._unsupported_since = None
+        """Start an episode: remember the warning counters and the payload (downward
+        ``xfrc_applied``), clear the grace timers and flags. Call it before the episode's first
+        ``mj_forward`` so that warnings raised there count."""
+        self._warnings_at_reset = int(data.warning.number.sum())
+        downward = -data.xfrc_applied[:, 2]
+        self._loads = [(data.xipos[b], float(downward[b])) for b in np.flatnonzero(downward > 0)]
+        self._body_weight_n = float(self.model.body_subtreemass[self.root] * -self.model.opt.gravity[2])
+        self._com_outside = _GraceTimer()
+        self._unsupported = _GraceTimer()
         self.action_limit_exceeded = False
+        self.support.clear()
         self.reading = DIVERGED_READING
 
     def check(self, data: mujoco.MjData, t_s: float, lumbar: LumbarLoad | None = None) -> str | None:
-        """The first termination reason that holds at time ``t_s``, else ``None``. Never raises on
-        a diverged state. ``lumbar``: a load already computed for this state (else computed here,
-        which runs ``mj_rnePostConstraint``)."""
-        if self._diverged(data):
+        """The first termination reason that holds at time ``t_s``, else ``None``; never raises on a
+        diverged state. ``lumbar``: the load already computed for this state (else computed here,
+        which runs ``mj_rnePostConstraint``). The measurements go to :attr:`reading`."""
+        views = self._views if data is self._data else self._bind(data)
+        if self._diverged(views):
             self.reading = DIVERGED_READING
             return PHYSICS_DIVERGENCE
+        limits = self.limits
         if lumbar is None:
             lumbar = self.lumbar(data)
-        self.contacts.update(data)
-        com = data.subtree_com[self.root]
-        support = support_polygon(self.contacts.sole_points(data), self.limits.support_buffer_m)
-        margin = -math.inf if support is None else support.margin(com[:2])
-        above_action = lumbar.compression_n > self.limits.lumbar_action_limit_n
+        contacts = self.contacts
+        contacts.update(data)
+        com = tuple(views.com.tolist())  # floats: the polygon code is pure Python
+        balance = self._balance_com(com) if self._loads else com
+        support = self.support.polygon(self.footprints.points(data, contacts.feet_in_contact))
+        margin = -math.inf if support is None else support.margin(balance[0], balance[1])
+        above_action = lumbar.compression_n > limits.lumbar_action_limit_n
         self.action_limit_exceeded |= above_action
-        self.reading = SafetyReading(lumbar, com.copy(), support, margin, self.contacts.feet_in_contact(), above_action)
-        unsupported_for = self._unsupported_duration(support is None, t_s)
-        outside_for = self._outside_duration(margin < 0.0, t_s)
+        self.reading = SafetyReading(lumbar, com, balance, support, margin, contacts.feet_in_contact, above_action)
+        unsupported_s = self._unsupported.update(support is None, t_s)
+        outside_s = self._com_outside.update(margin < 0.0, t_s)
 
-        if self._beyond_joint_limit(data):
+        if self._beyond_joint_limit(views.hinges):
             return JOINT_LIMIT
-        if self._fallen(data):
+        if views.pelvis[2] < limits.fall_pelvis_height_m and views.head[2] < limits.fall_head_height_m:
             return FALL
-        if self.contacts.non_foot:
+        if contacts.non_foot:
             return NON_FOOT_CONTACT
-        if lumbar.compression_n > self.limits.lumbar_limit_n:
+        if lumbar.compression_n > limits.lumbar_limit_n:
             return LUMBAR_OVERLOAD
-        if unsupported_for > self.limits.support_lost_grace_s:
+        if unsupported_s > limits.support_lost_grace_s:
             return SUPPORT_LOST
-        if outside_for > self.limits.com_outside_grace_s:
+        if outside_s > limits.com_outside_grace_s:
             return COM_OUTSIDE_SUPPORT
         return None
 
     # ------------------------------------------------------------------------------- the checks
 
-    def _diverged(self, data: mujoco.MjData) -> bool:
-        finite = math.isfinite(float(data.qpos.sum()) + float(data.qvel.sum()) + float(data.qacc.sum()))
-        return not finite or _warning_total(data) > self._warnings_at_reset
+    def _bind(self, data: mujoco.MjData) -> _StateViews:
+        self._data = data
+        self._views = _StateViews(
+            qpos=data.qpos, qvel=data.qvel, qacc=data.qacc, hinges=data.qpos[self.hinge_qpos],
+            warnings=data.warning.number, com=data.subtree_com[self.root], pelvis=data.xpos[self.root],
+            head=data.site_xpos[self.head_site])
+        return self._views
 
-    def _beyond_joint_limit(self, data: mujoco.MjData) -> bool:
-        q = data.qpos[self._hinge_slice] if self._hinge_slice is not None else data.qpos[self.hinge_qpos]
-        return bool((q < self.hinge_low).any() or (q > self.hinge_high).any())
+    def _balance_com(self, com: tuple[float, float, float]) -> tuple[float, float, float]:
+        """Centre of gravity of the body plus its payload, the downward forces on the hands taken
+        as point weights at the bodies' COMs (where ``xfrc_applied`` acts). Carrying a load in
+        front, a balanced body leans back: its own COM may leave the feet while this stays inside."""
+        w = self._body_weight_n
+        x, y, z = com[0] * w, com[1] * w, com[2] * w
+        total = w
+        for position, force in self._loads:
+            px, py, pz = position.tolist()
+            x, y, z, total = x + px * force, y + py * force, z + pz * force, total + force
+        return x / total, y / total, z / total
 
-    def _fallen(self, data: mujoco.MjData) -> bool:
-        return bool(data.xpos[self.root, 2] < self.limits.fall_pelvis_height_m
-                    and data.site_xpos[self.head_site, 2] < self.limits.fall_head_height_m)
+    def _diverged(self, views: _StateViews) -> bool:
+        """NaN/inf in the state (a sum is finite only if every term is) or a MuJoCo warning since reset."""
+        q, v, a = views.qpos, views.qvel, views.qacc
+        finite = math.isfinite(sum(q.tolist()) + sum(v.tolist()) + sum(a.tolist()))
+        return not finite or sum(views.warnings.tolist()) > self._warnings_at_reset
 
-    def _unsupported_duration(self, unsupported: bool, t_s: float) -> float:
-        if not unsupported:
-            self._unsupported_since = None
-            return 0.0
-        if self._unsupported_since is None:
-            self._unsupported_since = t_s
-        return t_s - self._unsupported_since
-
-    def _outside_duration(self, outside: bool, t_s: float) -> float:
-        if not outside:
-            self._com_outside_since = None
-            return 0.0
-        if self._com_outside_since is None:
-            self._com_outside_since = t_s
-        return t_s - self._com_outside_since
-
-
-def _warning_total(data: mujoco.MjData) -> int:
-    return int(data.warning.number.sum())
+    def _beyond_joint_limit(self, hinges: np.ndarray) -> bool:
+        return bool(np.maximum(self.hinge_low - hinges, hinges - self.hinge_high).max() > 0.0)
 
 
-def _contiguous_slice(addresses: np.ndarray) -> slice | None:
-    """A slice equal to the index array when it is a contiguous run (faster indexing), else None."""
-    if len(addresses) and np.array_equal(addresses, np.arange(addresses[0], addresses[0] + len(addresses))):
-        return slice(int(addresses[0]), int(addresses[0]) + len(addresses))
-    return None
+def _as_slice(addresses: np.ndarray) -> slice:
+    """The hinge qpos addresses as a slice (a view of qpos that stays current)."""
+    start = int(addresses[0])
+    if not np.array_equal(addresses, np.arange(start, start + len(addresses))):
+        raise ValueError("the model's hinge coordinates must be contiguous in qpos")
+    return slice(start, start + len(addresses))

@@ -199,16 +199,17 @@ def goal_error(scene: Scene, key_positions: np.ndarray, pelvis_xy: np.ndarray, r
 
 
 def task_metrics(scene: Scene, key_positions: np.ndarray, pelvis_xy: np.ndarray, ref_key_positions: np.ndarray,
-                 ref_pelvis_xy: np.ndarray) -> dict[str, float]:
+                 ref_pelvis_xy: np.ndarray, ref_final_xy: np.ndarray | None = None) -> dict[str, float]:
     """Goal error, trajectory deviation (root, key bodies) and clearance violations of a rollout.
 
-    Arrays cover the executed steps; deviations compare with the same reference steps.
+    The ``ref_*`` arrays are the reference frames matched with the executed steps, row by row;
+    ``ref_final_xy`` is the demonstration's end point (default: the last matched frame).
     """
-    n = len(key_positions)
-    root_dev = np.linalg.norm(pelvis_xy - ref_pelvis_xy[:n], axis=-1)
-    key_dev = np.linalg.norm(key_positions - ref_key_positions[:n], axis=-1)
+    root_dev = np.linalg.norm(pelvis_xy - ref_pelvis_xy, axis=-1)
+    key_dev = np.linalg.norm(key_positions - ref_key_positions, axis=-1)
+    final = ref_pelvis_xy[-1] if ref_final_xy is None else ref_final_xy
     return {
-        "goal_error_m": goal_error(scene, key_positions, pelvis_xy, ref_pelvis_xy[-1]),
+        "goal_error_m": goal_error(scene, key_positions, pelvis_xy, final),
         "root_deviation_m": float(root_dev.mean()),
         "key_deviation_m": float(key_dev.mean()),
         "clearance_violations": clearance_violations(scene, key_positions),

@@ -1,0 +1,26 @@
+# Simulation stage: the reference-tracking (RTO) executor over all clips and randomised scenes.
+
+
+rule reference_rollouts:
+    """PD tracking of every retargeted clip from reference-state init, in randomised scenes with payload."""
+    input:
+        retarget=rules.retarget.output.index,
+        humanoids=rules.humanoids.output.models,
+        code=package_files("sim"),
+    output:
+        rollouts="results/rto/rollouts.parquet",
+        summary="results/rto/summary.json",
+        episodes=directory("results/rto/episodes"),
+    params:
+        scenes=config["scenes"],
+        safety=config["safety"],
+        seed=config["seed"],
+    log:
+        "logs/sim/reference_rollouts.log",
+    benchmark:
+        "benchmarks/sim/reference_rollouts.tsv"
+    threads: 2
+    resources:
+        mem_mb=4000,
+    script:
+        "../scripts/reference_rollouts.py"
