@@ -26,3 +26,4 @@ rule all:
         rules.retarget.output.index,
         rules.postures.output.postures,
         rules.reference_rollouts.output.summary,
+        rules.reference_rollouts.output.figure,

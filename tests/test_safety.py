@@ -425,3 +425,22 @@ def test_non_finite_state_and_warnings_are_divergence(model, monitor):
     assert monitor.check(data, 0.1) == S.PHYSICS_DIVERGENCE
     monitor.reset(data)  # counted from the reset on
     assert monitor.check(data, 0.2) is None
+
+
+def test_support_polygon_is_the_footprint_of_soles_in_contact():
+    """The support area is the hull of the contacting soles' bottom rectangles, not of raw
+    contact points (which collapse to an edge when a loaded sole tilts slightly)."""
+    from ergorl.sim.humanoid import SOLE_GEOMS, build_humanoid, stand_qpos
+    from ergorl.sim.safety import SoleFootprints, support_polygon
+
+    model = build_humanoid(None).compile()
+    data = mujoco.MjData(model)
+    data.qpos[:] = stand_qpos(model)
+    mujoco.mj_forward(model, data)
+    footprints = SoleFootprints(model)
+    both = support_polygon(footprints.points(data, (True, True)))
+    one = support_polygon(footprints.points(data, (True, False)))
+    sole = model.geom_size[model.geom(SOLE_GEOMS[0]).id]
+    assert one.area_m2 == pytest.approx(4 * sole[0] * sole[1], rel=1e-6)
+    assert both.area_m2 > 2 * one.area_m2
+    assert footprints.points(data, (False, False)) == []
