@@ -51,6 +51,10 @@ selection:
 subjects:
   overrides_tsv: null        # TSV of per-subject descriptor overrides; null = none (embedded: generated)
 
+humanoid:                    # per-subject MuJoCo bodies (PD gains fixed across methods)
+  gains: ase                 # base gain set: ase (stands) | isaacgymenvs (falls on zero targets)
+  stiffness: 3.0             # x kp, kd, armature of the base set (see README, "Gains")
+
 scenes:                      # construction-like layouts built around each reference clip
   per_clip: 3                # randomised scenes (episodes) per clip for reference_rollouts
   payload_kg: [5.0, 15.0]    # virtual payload at the hands (constant downward force)

@@ -288,3 +288,17 @@ def test_random_targets_do_not_diverge(subjects, which):
     model = H.build_humanoid(subject).compile()
     max_speed = H.random_target_rollout(model, control_steps=240, seed=0)  # raises on NaN/warnings
     assert math.isfinite(max_speed) and max_speed < 50.0
+
+
+def test_stiffness_multiplies_servo_gains_not_torque_limits():
+    base, stiff = H.build_humanoid(None).compile(), H.build_humanoid(None, stiffness=3.0).compile()
+    a, j = base.actuator("right_knee").id, base.joint("right_knee").id
+    assert stiff.actuator_gainprm[a, 0] == pytest.approx(3 * base.actuator_gainprm[a, 0])
+    assert stiff.dof_damping[base.jnt_dofadr[j]] == pytest.approx(3 * base.dof_damping[base.jnt_dofadr[j]])
+    assert stiff.dof_armature[base.jnt_dofadr[j]] == pytest.approx(3 * base.dof_armature[base.jnt_dofadr[j]])
+    np.testing.assert_allclose(stiff.actuator_forcerange, base.actuator_forcerange)
+    standing = H.simulate_standing(stiff)
+    assert standing.horizontal_drift_m < 0.01 and standing.non_foot_floor_contacts == 0
+    assert H.random_target_rollout(stiff, seed=1) < 20.0
+    with pytest.raises(ConfigError):
+        H.build_humanoid(None, stiffness=0.0)

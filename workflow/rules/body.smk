@@ -29,6 +29,8 @@ rule humanoids:
         code=package_files("sim/humanoid", "sim/gains"),
     output:
         models=directory("results/humanoids"),
+    params:
+        humanoid=config["humanoid"],
     log:
         "logs/body/humanoids.log",
     threads: 1

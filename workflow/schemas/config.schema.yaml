@@ -85,6 +85,13 @@ properties:
     default: {}
     properties:
       overrides_tsv: {type: ["string", "null"], default: null}
+  humanoid:
+    type: object
+    additionalProperties: false
+    default: {}
+    properties:
+      gains: {enum: [ase, isaacgymenvs], default: ase}
+      stiffness: {type: number, exclusiveMinimum: 0, default: 3.0}
   scenes:
     type: object
     additionalProperties: false

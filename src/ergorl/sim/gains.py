@@ -42,6 +42,13 @@ class JointGains:
     armature: float
     torque_limit: float
 
+    def stiffened(self, factor: float) -> "JointGains":
+        """kp, kd and armature times ``factor`` (torque limits unchanged): a stiffer servo with the
+        same damping ratio relative to the armature and the same explicit-stiffness stability
+        margin kp h^2 / armature at 1/120 s."""
+        return JointGains(kp=self.kp * factor, kd=self.kd * factor, armature=self.armature * factor,
+                          torque_limit=self.torque_limit)
+
     def scaled(self, scale: "GainScale") -> "JointGains":
         """These gains scaled to another body."""
         return JointGains(kp=self.kp * scale.kp, kd=self.kd * scale.kd,

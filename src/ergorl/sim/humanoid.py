@@ -465,8 +465,12 @@ def narrowed_ranges_deg(subject: Subject | None) -> dict[str, tuple[float, float
     return ranges
 
 
-def humanoid_parameters(subject: Subject | None, gains: str = DEFAULT_GAIN_SET) -> HumanoidParameters:
-    """Resolve one subject row (``None`` = reference body) into model parameters."""
+def humanoid_parameters(subject: Subject | None, gains: str = DEFAULT_GAIN_SET,
+                        stiffness: float = 1.0) -> HumanoidParameters:
+    """Resolve one subject row (``None`` = reference body) into model parameters; ``stiffness``
+    multiplies the base set's kp, kd and armature (see :meth:`JointGains.stiffened`)."""
+    if not stiffness > 0:
+        raise ConfigError(f"humanoid.stiffness must be positive, got {stiffness!r}")
     base = gain_set(gains)
     if subject is not None:
         _check_subject(subject)
@@ -483,7 +487,8 @@ def humanoid_parameters(subject: Subject | None, gains: str = DEFAULT_GAIN_SET) 
     return HumanoidParameters(
         length_ratio=MappingProxyType(ratios), body_mass_kg=None if masses is None else MappingProxyType(masses),
         range_deg=MappingProxyType(narrowed_ranges_deg(subject)),
-        gains=MappingProxyType({h.name: base[h.group].scaled(scale) for h in HINGE_DEFS}), gain_scale=scale)
+        gains=MappingProxyType({h.name: base[h.group].stiffened(stiffness).scaled(scale) for h in HINGE_DEFS}),
+        gain_scale=scale)
 
 
 # ================================================================================== building
@@ -557,12 +562,14 @@ def _add_actuator(spec: mujoco.MjSpec, name: str, params: HumanoidParameters) ->
     act.forcelimited = mujoco.mjtLimited.mjLIMITED_TRUE
 
 
-def build_humanoid(subject: Subject | None = None, gains: str = DEFAULT_GAIN_SET) -> mujoco.MjSpec:
+def build_humanoid(subject: Subject | None = None, gains: str = DEFAULT_GAIN_SET,
+                   stiffness: float = 1.0) -> mujoco.MjSpec:
     """The humanoid for one subject row (``None``: the 48.9 kg, 1.61 m reference body).
 
-    ``gains`` picks the base gain set (``"ase"`` or ``"isaacgymenvs"``, see ergorl.sim.gains).
+    ``gains`` picks the base gain set (``"ase"`` or ``"isaacgymenvs"``, see ergorl.sim.gains);
+    ``stiffness`` multiplies its kp, kd and armature (the workflow's ``humanoid.stiffness``).
     """
-    params = humanoid_parameters(subject, gains)
+    params = humanoid_parameters(subject, gains, stiffness)
     spec = _new_spec()
     for b in BODY_DEFS:
         _add_body(spec, b, params)
@@ -572,9 +579,10 @@ def build_humanoid(subject: Subject | None = None, gains: str = DEFAULT_GAIN_SET
     return spec
 
 
-def write_humanoid_xml(subject: Subject | None, path: str | Path, gains: str = DEFAULT_GAIN_SET) -> Path:
+def write_humanoid_xml(subject: Subject | None, path: str | Path, gains: str = DEFAULT_GAIN_SET,
+                       stiffness: float = 1.0) -> Path:
     """Write the humanoid as a self-contained MJCF that ``mujoco.MjModel.from_xml_path`` loads."""
-    spec = build_humanoid(subject, gains)
+    spec = build_humanoid(subject, gains, stiffness)
     spec.compile()  # validates the spec before writing it
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)

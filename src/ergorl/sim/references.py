@@ -20,13 +20,14 @@ log = logging.getLogger(__name__)
 SKIPPED_COLUMNS = ["clip_id", "reason"]
 
 
-def write_humanoids(subjects: pd.DataFrame, out_dir: str | Path) -> pd.DataFrame:
-    """One ``<subject_id>.xml`` per subject row; returns an index with mass, stature, nq, nu."""
+def write_humanoids(subjects: pd.DataFrame, out_dir: str | Path, gains: str = "ase",
+                    stiffness: float = 1.0) -> pd.DataFrame:
+    """One ``<subject_id>.xml`` per subject row; returns an index with mass, nq, nu."""
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     rows = []
     for row in subjects.to_dict("records"):
-        path = write_humanoid_xml(row, out_dir / f"{row['subject_id']}.xml")
+        path = write_humanoid_xml(row, out_dir / f"{row['subject_id']}.xml", gains, stiffness)
         model = mujoco.MjModel.from_xml_path(str(path))
         rows.append({"subject_id": row["subject_id"], "path": str(path), "mass_kg": float(model.body_subtreemass[1]),
                      "nq": model.nq, "nu": model.nu})
