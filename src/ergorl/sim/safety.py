@@ -241,20 +241,39 @@ class SoleFootprints:
     """Ground footprints of the soles in contact: the four bottom corners of each contacting sole
     box, projected on the floor. The support polygon is their convex hull (the standard
     footprint-based support area); raw contact points would shrink it to an edge whenever a
-    loaded sole tilts by a fraction of a degree under PD sag, although the foot is still flat."""
+    loaded sole tilts by a fraction of a degree under PD sag, although the foot is still flat.
+    A foot's corners are recomputed only when its sole moved by more than ``tolerance_m``."""
 
-    def __init__(self, model: mujoco.MjModel) -> None:
+    def __init__(self, model: mujoco.MjModel, tolerance_m: float = 1e-4) -> None:
         self._ids = [model.geom(name).id for name in SOLE_GEOMS]
         self._corners = [np.array([[sx, sy, -1.0] for sx in (-1.0, 1.0) for sy in (-1.0, 1.0)]) * model.geom_size[g]
                          for g in self._ids]
+        self._tolerance = tolerance_m
+        self._cache: list[tuple[tuple[float, float, float], list[Point]] | None] = [None] * len(self._ids)
+
+    def clear(self) -> None:
+        self._cache = [None] * len(self._ids)
 
     def points(self, data: mujoco.MjData, feet_in_contact: tuple[bool, ...]) -> list[Point]:
         out: list[Point] = []
-        for geom, corners, touching in zip(self._ids, self._corners, feet_in_contact):
+        for foot, touching in enumerate(feet_in_contact):
             if touching:
-                world = data.geom_xpos[geom] + corners @ data.geom_xmat[geom].reshape(3, 3).T
-                out += [(x, y) for x, y in world[:, :2].tolist()]
+                out += self._foot(data, foot)
         return out
+
+    def _foot(self, data: mujoco.MjData, foot: int) -> list[Point]:
+        geom = self._ids[foot]
+        x, y, z = data.geom_xpos[geom].tolist()
+        cached = self._cache[foot]
+        tol = self._tolerance
+        if cached is not None:
+            (cx, cy, cz), points = cached
+            if abs(x - cx) < tol and abs(y - cy) < tol and abs(z - cz) < tol:
+                return points
+        world = data.geom_xpos[geom] + self._corners[foot] @ data.geom_xmat[geom].reshape(3, 3).T
+        points = [(px, py) for px, py in world[:, :2].tolist()]
+        self._cache[foot] = ((x, y, z), points)
+        return points
 
 
 class SupportCache:
@@ -373,6 +392,7 @@ class SafetyMonitor:
         self._unsupported = _GraceTimer()
         self.action_limit_exceeded = False
         self.support.clear()
+        self.footprints.clear()
         self.reading = DIVERGED_READING
 
     def check(self, data: mujoco.MjData, t_s: float, lumbar: LumbarLoad | None = None) -> str | None:
