@@ -12,13 +12,11 @@ from ergorl.body.subjects import default_descriptors
 from ergorl.data.records import BodyMotion
 from ergorl.sim.humanoid import JOINT_NAMES, SOLE_GEOMS, write_humanoid_xml
 from ergorl.sim.references import phase_indices
-from ergorl.sim.retarget import _geom_bottom, ik_model, normalise_root, solve_clip
+from ergorl.sim.retarget import _geom_bottom, hinge_ranges, ik_model, normalise_root, solve_clip
 
 
 @pytest.fixture(scope="module")
 def subject_and_model(smpl_dir, tmp_path_factory):
-    from pathlib import Path
-
     models = SmplBodyModels(smpl_dir)
     betas = np.zeros(16)
     betas[0] = 1.0
@@ -59,8 +57,7 @@ def test_retargeted_squat_is_within_limits_and_accurate(subject_and_model):
     models, betas, subject, model = subject_and_model
     joints = squat_motion(models, betas)
     result = solve_clip(model, joints)
-    lo = model.jnt_range[[model.joint(n).id for n in JOINT_NAMES], 0]
-    hi = model.jnt_range[[model.joint(n).id for n in JOINT_NAMES], 1]
+    lo, hi = hinge_ranges(model)
     assert np.all(result.qpos[:, 7:] >= lo) and np.all(result.qpos[:, 7:] <= hi)
     errors = result.errors_m
     assert errors.mean() < 0.03 and np.percentile(errors, 95) < 0.06

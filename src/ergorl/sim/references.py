@@ -12,8 +12,8 @@ import pandas as pd
 from tqdm import tqdm
 
 from ergorl.data.clips import load_clip
-from ergorl.sim.humanoid import JOINT_NAMES, KEY_SITES, write_humanoid_xml
-from ergorl.sim.retarget import FPS, KEYPOINTS, ik_model, solve_clip
+from ergorl.sim.humanoid import KEY_SITES, write_humanoid_xml
+from ergorl.sim.retarget import FPS, KEYPOINTS, hinge_ranges, ik_model, solve_clip
 
 log = logging.getLogger(__name__)
 
@@ -45,8 +45,7 @@ def _retarget_one(args: tuple[dict, str, float, str]) -> dict:
     model = ik_model(model_xml, foot_m)
     clip = load_clip(row["path"])
     result = solve_clip(model, clip.joints)
-    lo = model.jnt_range[[model.joint(n).id for n in JOINT_NAMES], 0]
-    hi = model.jnt_range[[model.joint(n).id for n in JOINT_NAMES], 1]
+    lo, hi = hinge_ranges(model)
     violations = int(np.sum((result.qpos[:, 7:] < lo) | (result.qpos[:, 7:] > hi)))
     errors = result.errors_m
     np.savez(out_path, qpos=result.qpos, qvel=result.qvel, key_positions=result.key_positions,

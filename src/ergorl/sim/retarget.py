@@ -147,7 +147,8 @@ def posture_costs(model: mujoco.MjModel) -> np.ndarray:
     return cost
 
 
-def _hinge_ranges(model: mujoco.MjModel) -> tuple[np.ndarray, np.ndarray]:
+def hinge_ranges(model: mujoco.MjModel) -> tuple[np.ndarray, np.ndarray]:
+    """Lower and upper limits (rad) of the 28 hinges, in qpos order."""
     ids = [model.joint(name).id for name in JOINT_NAMES]
     rng = model.jnt_range[ids]
     return rng[:, 0], rng[:, 1]
@@ -185,7 +186,7 @@ def solve_clip(model: mujoco.MjModel, joints: np.ndarray) -> RetargetResult:
 
 
 def _finish(model: mujoco.MjModel, qpos: np.ndarray, targets: np.ndarray, heading: float) -> RetargetResult:
-    lo, hi = _hinge_ranges(model)
+    lo, hi = hinge_ranges(model)
     hinges = qpos[:, 7:]
     clipped = int(np.sum((hinges < lo - 1e-9) | (hinges > hi + 1e-9)))
     qpos[:, 7:] = np.clip(hinges, lo, hi)
