@@ -82,8 +82,8 @@ def test_ranges_and_ctrlrange_match_the_table(reference):
     assert tuple(np.degrees(m.joint("right_knee").range)) == pytest.approx((0, 160))
 
 
-def test_pd_is_position_kp_with_joint_damping(reference):
-    m = reference
+def test_pd_is_position_kp_with_joint_damping():
+    m = H.build_humanoid(None, stiffness=1.0, damping=1.0).compile()  # the plain base set
     for i, name in enumerate(H.JOINT_NAMES):
         group = next(g for g in ASE_GAINS if g in name)
         gains = ASE_GAINS[group]
@@ -115,7 +115,7 @@ def test_reference_mass_height_and_stand_pose(reference):
 
 @pytest.mark.parametrize("gains", ["ase"])
 def test_reference_stands_with_ase_gains(gains):
-    result = H.simulate_standing(H.build_humanoid(gains=gains).compile())
+    result = H.simulate_standing(H.build_humanoid(gains=gains, stiffness=1.0, damping=1.0).compile())
     assert result.pelvis_drop_m < 0.03 and result.horizontal_drift_m < 0.02
     assert result.non_foot_floor_contacts == 0 and result.max_final_joint_speed < 0.05
     assert result.floor_force_n == pytest.approx(result.weight_n, rel=1e-3)
@@ -123,7 +123,7 @@ def test_reference_stands_with_ase_gains(gains):
 
 def test_isaacgymenvs_gains_fall():
     """humanoid.md 1c: the IsaacGymEnvs ankles (2 x 200 N m/rad) are below m g h ~ 417."""
-    result = H.simulate_standing(H.build_humanoid(gains="isaacgymenvs").compile())
+    result = H.simulate_standing(H.build_humanoid(gains="isaacgymenvs", stiffness=1.0, damping=1.0).compile())
     assert result.pelvis_drop_m > 0.3
 
 
@@ -199,7 +199,7 @@ def test_rom_narrows_the_right_end(subjects):
 
 def test_gain_scaling_formulas(subjects):
     subject = subjects[HEAVIEST]
-    params = H.humanoid_parameters(subject)
+    params = H.humanoid_parameters(subject, stiffness=1.0, damping=1.0)
     m_ratio = subject["mass_kg"] / H.reference_mass_kg()
     h_ratio = H.height_ratio(H.length_ratios(subject))
     sigma = strength_modulation(subject["strength_index"], subject["mass_kg"])
@@ -207,7 +207,7 @@ def test_gain_scaling_formulas(subjects):
     assert params.gain_scale == GainScale(m_ratio * h_ratio, m_ratio * h_ratio**1.5, m_ratio * h_ratio**2,
                                           m_ratio * h_ratio * sigma)
     assert params.gains["right_ankle_y"].kp == pytest.approx(400.0 * m_ratio * h_ratio)
-    female = H.humanoid_parameters(subjects[(1.55, 50.0, "female")])
+    female = H.humanoid_parameters(subjects[(1.55, 50.0, "female")], stiffness=1.0, damping=1.0)
     assert female.gain_scale.torque_limit == pytest.approx(0.67 * female.gain_scale.kp)
 
 
@@ -290,11 +290,12 @@ def test_random_targets_do_not_diverge(subjects, which):
     assert math.isfinite(max_speed) and max_speed < 50.0
 
 
-def test_stiffness_multiplies_servo_gains_not_torque_limits():
-    base, stiff = H.build_humanoid(None).compile(), H.build_humanoid(None, stiffness=3.0).compile()
+def test_stiffness_and_damping_multiply_servo_gains_not_torque_limits():
+    base = H.build_humanoid(None, stiffness=1.0, damping=1.0).compile()
+    stiff = H.build_humanoid(None, stiffness=3.0, damping=0.3).compile()
     a, j = base.actuator("right_knee").id, base.joint("right_knee").id
     assert stiff.actuator_gainprm[a, 0] == pytest.approx(3 * base.actuator_gainprm[a, 0])
-    assert stiff.dof_damping[base.jnt_dofadr[j]] == pytest.approx(3 * base.dof_damping[base.jnt_dofadr[j]])
+    assert stiff.dof_damping[base.jnt_dofadr[j]] == pytest.approx(0.3 * base.dof_damping[base.jnt_dofadr[j]])
     assert stiff.dof_armature[base.jnt_dofadr[j]] == pytest.approx(3 * base.dof_armature[base.jnt_dofadr[j]])
     np.testing.assert_allclose(stiff.actuator_forcerange, base.actuator_forcerange)
     standing = H.simulate_standing(stiff)
@@ -302,3 +303,15 @@ def test_stiffness_multiplies_servo_gains_not_torque_limits():
     assert H.random_target_rollout(stiff, seed=1) < 20.0
     with pytest.raises(ConfigError):
         H.build_humanoid(None, stiffness=0.0)
+    with pytest.raises(ConfigError, match="damping"):
+        H.build_humanoid(None, damping=-1.0)
+
+
+def test_default_damping_lets_joints_move_at_human_speeds():
+    """Joint damping is passive (not torque-clamped): a joint cannot outrun torque_limit / kd.
+    The defaults keep that cap at 6.7 rad/s or more for every hinge; the former kd x 3 held the
+    shoulders to 0.8 rad/s, and a fast stoop lagged the reference by over 1 rad."""
+    m = H.build_humanoid(None).compile()
+    dofs = m.jnt_dofadr[m.actuator_trnid[:, 0]]
+    caps = m.actuator_forcerange[:, 1] / m.dof_damping[dofs]
+    assert caps.min() > 6.5

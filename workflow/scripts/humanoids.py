@@ -6,6 +6,6 @@ from ergorl.sim.references import write_humanoids
 
 with workflow_job(snakemake.log[0], snakemake.threads) as log:
     index = write_humanoids(pd.read_parquet(snakemake.input.subjects), snakemake.output.models,
-                            gains=snakemake.params.humanoid["gains"], stiffness=snakemake.params.humanoid["stiffness"])
+                            **snakemake.params.humanoid)
     index.to_csv(f"{snakemake.output.models}/index.tsv", sep="\t", index=False)
     log.info("%d humanoids, %.1f-%.1f kg", len(index), index.mass_kg.min(), index.mass_kg.max())

@@ -42,11 +42,14 @@ class JointGains:
     armature: float
     torque_limit: float
 
-    def stiffened(self, factor: float) -> "JointGains":
-        """kp, kd and armature times ``factor`` (torque limits unchanged): a stiffer servo with the
-        same damping ratio relative to the armature and the same explicit-stiffness stability
-        margin kp h^2 / armature at 1/120 s."""
-        return JointGains(kp=self.kp * factor, kd=self.kd * factor, armature=self.armature * factor,
+    def stiffened(self, factor: float, damping: float = 1.0) -> "JointGains":
+        """kp and armature times ``factor``, kd times ``damping`` (torque limits unchanged).
+
+        ``factor`` gives a stiffer servo with the same explicit-stiffness stability margin
+        kp h^2 / armature at 1/120 s. kd is set apart because it lives on the joint as passive
+        damping, which the torque limit does not clamp (PhysX clamps the whole drive torque):
+        a joint cannot move faster than ``torque_limit / kd`` against it."""
+        return JointGains(kp=self.kp * factor, kd=self.kd * damping, armature=self.armature * factor,
                           torque_limit=self.torque_limit)
 
     def scaled(self, scale: "GainScale") -> "JointGains":
@@ -83,6 +86,11 @@ ISAACGYMENVS_GAINS = _gain_table({
 GAIN_SETS: Mapping[str, Mapping[str, JointGains]] = MappingProxyType(
     {"ase": ASE_GAINS, "isaacgymenvs": ISAACGYMENVS_GAINS})
 DEFAULT_GAIN_SET = "ase"
+# The workflow's defaults (config keys humanoid.stiffness and humanoid.damping), measured in the
+# README: kp x 3 holds quiet standing to ~4 mm drift; kd x 0.3 lifts the speed cap
+# torque_limit / kd of the unclamped joint damping to 6.7-17 rad/s (shoulder 8.3; 2.5 at kd x 1).
+DEFAULT_STIFFNESS = 3.0
+DEFAULT_DAMPING = 0.3
 
 # Strength index (1.0 = reference male of 75 kg) follows ergorl.body.subjects: sex factor times
 # (mass / 75 kg)^(2/3) (muscle cross-section ~ mass^(2/3)). The reference body (48.9 kg, a male

@@ -70,7 +70,8 @@ import numpy as np
 
 from ergorl.errors import ConfigError
 from ergorl.sim.gains import (
-    DEFAULT_GAIN_SET, UNIT_SCALE, GainScale, JointGains, gain_set, strength_modulation,
+    DEFAULT_DAMPING, DEFAULT_GAIN_SET, DEFAULT_STIFFNESS, UNIT_SCALE, GainScale, JointGains, gain_set,
+    strength_modulation,
 )
 
 log = logging.getLogger(__name__)
@@ -466,11 +467,12 @@ def narrowed_ranges_deg(subject: Subject | None) -> dict[str, tuple[float, float
 
 
 def humanoid_parameters(subject: Subject | None, gains: str = DEFAULT_GAIN_SET,
-                        stiffness: float = 1.0) -> HumanoidParameters:
+                        stiffness: float = DEFAULT_STIFFNESS, damping: float = DEFAULT_DAMPING) -> HumanoidParameters:
     """Resolve one subject row (``None`` = reference body) into model parameters; ``stiffness``
-    multiplies the base set's kp, kd and armature (see :meth:`JointGains.stiffened`)."""
-    if not stiffness > 0:
-        raise ConfigError(f"humanoid.stiffness must be positive, got {stiffness!r}")
+    multiplies the base set's kp and armature, ``damping`` its kd (see :meth:`JointGains.stiffened`)."""
+    for key, value in (("stiffness", stiffness), ("damping", damping)):
+        if not value > 0:
+            raise ConfigError(f"humanoid.{key} must be positive, got {value!r}")
     base = gain_set(gains)
     if subject is not None:
         _check_subject(subject)
@@ -487,7 +489,7 @@ def humanoid_parameters(subject: Subject | None, gains: str = DEFAULT_GAIN_SET,
     return HumanoidParameters(
         length_ratio=MappingProxyType(ratios), body_mass_kg=None if masses is None else MappingProxyType(masses),
         range_deg=MappingProxyType(narrowed_ranges_deg(subject)),
-        gains=MappingProxyType({h.name: base[h.group].stiffened(stiffness).scaled(scale) for h in HINGE_DEFS}),
+        gains=MappingProxyType({h.name: base[h.group].stiffened(stiffness, damping).scaled(scale) for h in HINGE_DEFS}),
         gain_scale=scale)
 
 
@@ -563,13 +565,14 @@ def _add_actuator(spec: mujoco.MjSpec, name: str, params: HumanoidParameters) ->
 
 
 def build_humanoid(subject: Subject | None = None, gains: str = DEFAULT_GAIN_SET,
-                   stiffness: float = 1.0) -> mujoco.MjSpec:
+                   stiffness: float = DEFAULT_STIFFNESS, damping: float = DEFAULT_DAMPING) -> mujoco.MjSpec:
     """The humanoid for one subject row (``None``: the 48.9 kg, 1.61 m reference body).
 
     ``gains`` picks the base gain set (``"ase"`` or ``"isaacgymenvs"``, see ergorl.sim.gains);
-    ``stiffness`` multiplies its kp, kd and armature (the workflow's ``humanoid.stiffness``).
+    ``stiffness`` multiplies its kp and armature, ``damping`` its kd (the workflow's
+    ``humanoid.stiffness`` and ``humanoid.damping``; the defaults are the workflow's).
     """
-    params = humanoid_parameters(subject, gains, stiffness)
+    params = humanoid_parameters(subject, gains, stiffness, damping)
     spec = _new_spec()
     for b in BODY_DEFS:
         _add_body(spec, b, params)
@@ -580,9 +583,9 @@ def build_humanoid(subject: Subject | None = None, gains: str = DEFAULT_GAIN_SET
 
 
 def write_humanoid_xml(subject: Subject | None, path: str | Path, gains: str = DEFAULT_GAIN_SET,
-                       stiffness: float = 1.0) -> Path:
+                       stiffness: float = DEFAULT_STIFFNESS, damping: float = DEFAULT_DAMPING) -> Path:
     """Write the humanoid as a self-contained MJCF that ``mujoco.MjModel.from_xml_path`` loads."""
-    spec = build_humanoid(subject, gains, stiffness)
+    spec = build_humanoid(subject, gains, stiffness, damping)
     spec.compile()  # validates the spec before writing it
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)

@@ -12,6 +12,7 @@ import pandas as pd
 from tqdm import tqdm
 
 from ergorl.data.clips import load_clip
+from ergorl.sim.gains import DEFAULT_DAMPING, DEFAULT_GAIN_SET, DEFAULT_STIFFNESS
 from ergorl.sim.humanoid import KEY_SITES, write_humanoid_xml
 from ergorl.sim.retarget import FPS, KEYPOINTS, hinge_ranges, ik_model, solve_clip
 
@@ -20,14 +21,14 @@ log = logging.getLogger(__name__)
 SKIPPED_COLUMNS = ["clip_id", "reason"]
 
 
-def write_humanoids(subjects: pd.DataFrame, out_dir: str | Path, gains: str = "ase",
-                    stiffness: float = 1.0) -> pd.DataFrame:
+def write_humanoids(subjects: pd.DataFrame, out_dir: str | Path, gains: str = DEFAULT_GAIN_SET,
+                    stiffness: float = DEFAULT_STIFFNESS, damping: float = DEFAULT_DAMPING) -> pd.DataFrame:
     """One ``<subject_id>.xml`` per subject row; returns an index with mass, nq, nu."""
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     rows = []
     for row in subjects.to_dict("records"):
-        path = write_humanoid_xml(row, out_dir / f"{row['subject_id']}.xml", gains, stiffness)
+        path = write_humanoid_xml(row, out_dir / f"{row['subject_id']}.xml", gains, stiffness, damping)
         model = mujoco.MjModel.from_xml_path(str(path))
         rows.append({"subject_id": row["subject_id"], "path": str(path), "mass_kg": float(model.body_subtreemass[1]),
                      "nq": model.nq, "nu": model.nu})
