@@ -54,7 +54,7 @@ subjects:
 humanoid:                    # per-subject MuJoCo bodies (PD gains fixed across methods)
   gains: ase                 # base gain set: ase (stands) | isaacgymenvs (falls on zero targets)
   stiffness: 3.0             # x kp and armature of the base set (see README, "Gains")
-  damping: 0.3               # x kd of the base set (joint damping is not torque-clamped)
+  damping: 1.0               # x kd of the base set (joint damping is not torque-clamped)
 
 scenes:                      # construction-like layouts built around each reference clip
   per_clip: 3                # randomised scenes (episodes) per clip for reference_rollouts

@@ -292,10 +292,10 @@ def test_random_targets_do_not_diverge(subjects, which):
 
 def test_stiffness_and_damping_multiply_servo_gains_not_torque_limits():
     base = H.build_humanoid(None, stiffness=1.0, damping=1.0).compile()
-    stiff = H.build_humanoid(None, stiffness=3.0, damping=0.3).compile()
+    stiff = H.build_humanoid(None, stiffness=3.0, damping=0.5).compile()
     a, j = base.actuator("right_knee").id, base.joint("right_knee").id
     assert stiff.actuator_gainprm[a, 0] == pytest.approx(3 * base.actuator_gainprm[a, 0])
-    assert stiff.dof_damping[base.jnt_dofadr[j]] == pytest.approx(0.3 * base.dof_damping[base.jnt_dofadr[j]])
+    assert stiff.dof_damping[base.jnt_dofadr[j]] == pytest.approx(0.5 * base.dof_damping[base.jnt_dofadr[j]])
     assert stiff.dof_armature[base.jnt_dofadr[j]] == pytest.approx(3 * base.dof_armature[base.jnt_dofadr[j]])
     np.testing.assert_allclose(stiff.actuator_forcerange, base.actuator_forcerange)
     standing = H.simulate_standing(stiff)
@@ -309,9 +309,9 @@ def test_stiffness_and_damping_multiply_servo_gains_not_torque_limits():
 
 def test_default_damping_lets_joints_move_at_human_speeds():
     """Joint damping is passive (not torque-clamped): a joint cannot outrun torque_limit / kd.
-    The defaults keep that cap at 6.7 rad/s or more for every hinge; the former kd x 3 held the
-    shoulders to 0.8 rad/s, and a fast stoop lagged the reference by over 1 rad."""
+    The defaults (kd of the base set) keep that cap at 2 rad/s or more for every hinge; kd x 3
+    held the shoulders to 0.8 rad/s, and a fast stoop lagged the reference by over 1 rad."""
     m = H.build_humanoid(None).compile()
     dofs = m.jnt_dofadr[m.actuator_trnid[:, 0]]
     caps = m.actuator_forcerange[:, 1] / m.dof_damping[dofs]
-    assert caps.min() > 6.5
+    assert caps.min() >= 2.0 - 1e-9 and np.median(caps) > 2.2

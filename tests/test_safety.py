@@ -154,6 +154,37 @@ def test_standing_compression_is_the_upper_body_weight(model):
     assert compression < 1.5 * weight  # the standing lean moment is small (a few N m)
 
 
+def balanced_trunk_qpos(model: mujoco.MjModel) -> np.ndarray:
+    """The standing pose with the trunk pitched (abdomen_y) so that the upper body's COM lies
+    vertically over L5/S1: the neutral upright posture of the lumbar-load literature, in which the
+    disc carries the upper-body weight and no flexion moment."""
+    data = mujoco.MjData(model)
+    torso, site = model.body(TORSO_BODY).id, model.site(H.L5S1_SITE).id
+
+    def offset(angle: float) -> float:
+        data.qpos[:] = H.stand_qpos(model)
+        data.qpos[7 + hinge_index("abdomen_y")] = angle
+        mujoco.mj_kinematics(model, data)
+        mujoco.mj_comPos(model, data)
+        return float(data.subtree_com[torso, 0] - data.site_xpos[site, 0])
+
+    low, high = -0.3, 0.3
+    assert offset(low) * offset(high) < 0
+    for _ in range(50):
+        mid = (low + high) / 2
+        low, high = (mid, high) if offset(mid) * offset(low) > 0 else (low, mid)
+    qpos = H.stand_qpos(model)
+    qpos[7 + hinge_index("abdomen_y")] = (low + high) / 2
+    return qpos
+
+
+def test_balanced_upright_compression_is_the_upper_body_weight(model):
+    """Standing 1 s with the upper body's COM over L5/S1: compression = upper-body weight within 5 %."""
+    qpos = balanced_trunk_qpos(model)
+    data = settle(model, qpos[7:], qpos=qpos)
+    assert mean_compression(model, data) == pytest.approx(upper_body_weight(model), rel=0.05)
+
+
 def test_payload_on_the_hands_enters_the_wrench(model):
     """xfrc_applied on the hands is part of the dynamics: upright, 10 kg adds its weight to the axial force."""
     qpos = H.stand_qpos(model)
@@ -350,9 +381,11 @@ def test_falling_body(model, monitor):
     assert check_at(monitor, airborne_low, 0.0) == [S.FALL]
 
 
-def squat_qpos(model: mujoco.MjModel) -> np.ndarray:
-    """A deep squat, feet flat: thighs 20 deg above horizontal, shanks 15 deg forward, trunk upright."""
-    thigh_pitch, shank_pitch, pelvis_pitch = math.radians(-110), math.radians(15), math.radians(5)
+def squat_qpos(model: mujoco.MjModel, pelvis_pitch_deg: float = 5.0, shank_pitch_deg: float = 15.0) -> np.ndarray:
+    """A deep squat, feet flat: thighs 20 deg above horizontal, shanks ``shank_pitch_deg`` forward,
+    the trunk pitched forward by ``pelvis_pitch_deg`` (by default nearly upright, which puts the
+    COM behind the heels: a squat that a body can hold needs the trunk and shanks forward)."""
+    thigh_pitch, shank_pitch, pelvis_pitch = math.radians(-110), math.radians(shank_pitch_deg), math.radians(pelvis_pitch_deg)
     qpos = H.stand_qpos(model)
     qpos[3:7] = (math.cos(pelvis_pitch / 2), 0.0, math.sin(pelvis_pitch / 2), 0.0)
     for side in ("right", "left"):
@@ -387,6 +420,30 @@ def test_com_outside_the_feet_for_longer_than_the_grace(model, monitor):
     assert [monitor.check(lean, 0.0), monitor.check(lean, 0.4), monitor.check(upright, 0.45),
             monitor.check(lean, 0.5), monitor.check(lean, 0.9), monitor.check(lean, 1.1)] == [
         None, None, None, None, None, S.COM_OUTSIDE_SUPPORT]
+
+
+def test_dynamic_phases_interrupt_the_com_grace(model, monitor):
+    """Outside the support in a dynamic phase of the demonstration (static_balance=False) does
+    not count towards the grace; the margin is still measured."""
+    lean = posed(model, leaning_qpos(model, 15.0))
+    monitor.reset(lean)
+    assert [monitor.check(lean, t, static_balance=t < 0.3 or t > 0.5) for t in (0.0, 0.2, 0.4, 0.6, 1.0, 1.2)] == [
+        None, None, None, None, None, S.COM_OUTSIDE_SUPPORT]
+    assert monitor.reading.com_margin_m < -0.05
+    monitor.reset(lean)
+    assert [monitor.check(lean, t, static_balance=False) for t in (0.0, 1.0, 2.0)] == [None, None, None]
+
+
+def test_static_support_frames_of_a_kinematic_reference(model):
+    """Standing and a squat with trunk and shanks forward are statically supported; an upright-trunk
+    squat (COM behind the heels), a 15 deg lean about the ankles and a body in the air are not."""
+    standing = grounded(model, H.stand_qpos(model), depth_m=0.0)
+    lifted = standing.copy()
+    lifted[2] += 0.2
+    frames = np.stack([standing, grounded(model, squat_qpos(model, 40.0, 35.0), depth_m=0.0),
+                       grounded(model, squat_qpos(model), depth_m=0.0),
+                       grounded(model, leaning_qpos(model, 15.0), depth_m=0.0), lifted])
+    assert S.static_support_frames(model, frames).tolist() == [True, True, False, False, False]
 
 
 def test_both_feet_off_the_floor(model, monitor):

@@ -92,7 +92,7 @@ properties:
     properties:
       gains: {enum: [ase, isaacgymenvs], default: ase}
       stiffness: {type: number, exclusiveMinimum: 0, default: 3.0}
-      damping: {type: number, exclusiveMinimum: 0, default: 0.3}
+      damping: {type: number, exclusiveMinimum: 0, default: 1.0}
   scenes:
     type: object
     additionalProperties: false

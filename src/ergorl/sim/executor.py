@@ -46,7 +46,9 @@ import numpy as np
 
 from ergorl.sim.humanoid import CONTROL_SUBSTEPS, FOOT_BODIES, KEY_SITES
 from ergorl.sim.lumbar import LumbarLoad
-from ergorl.sim.safety import DIVERGED_READING, PHYSICS_DIVERGENCE, ROOT_BODY, SafetyLimits, SafetyMonitor
+from ergorl.sim.safety import (
+    DIVERGED_READING, PHYSICS_DIVERGENCE, ROOT_BODY, SafetyLimits, SafetyMonitor, static_support_frames,
+)
 
 log = logging.getLogger(__name__)
 
@@ -260,8 +262,10 @@ class Executor:
             else:
                 self._rollout.clear()
 
-    def step(self, target: np.ndarray) -> StepInfo:
-        """One control step towards the joint targets ``target`` (nu,), then the safety check."""
+    def step(self, target: np.ndarray, static_balance: bool = True) -> StepInfo:
+        """One control step towards the joint targets ``target`` (nu,), then the safety check;
+        ``static_balance=False`` in a dynamic phase of the demonstration (see
+        :meth:`SafetyMonitor.check`)."""
         m, d = self.model, self.data
         ctrl = self._views.ctrl
         np.minimum(np.maximum(target, self.ctrl_low, out=ctrl), self.ctrl_high, out=ctrl)
@@ -270,7 +274,7 @@ class Executor:
             self._substeps()
             lumbar = self._last_substep_lumbar()
             mujoco.mj_step1(m, d)  # positions/velocities of the new state, reused by the next mj_step2
-            reason = self.monitor.check(d, (self._step + 1) * self.control_dt_s, lumbar)
+            reason = self.monitor.check(d, (self._step + 1) * self.control_dt_s, lumbar, static_balance)
         except mujoco.FatalError as exc:  # MuJoCo gave up on the state: end the episode cleanly
             log.warning("MuJoCo error at control step %d: %s", self._step, exc)
             reason = PHYSICS_DIVERGENCE
@@ -287,11 +291,15 @@ class Executor:
 
     def play_reference(self, reference: dict[str, np.ndarray], residuals: np.ndarray | None = None) -> Rollout:
         """Track a reference clip (``qpos`` (n, nq), ``qvel`` (n, nv), optional ``key_positions``
-        (n, 5, 3)) from reference-state init, one control step per frame, joint targets = the
-        next frame's hinge angles (+ ``residuals`` (n, nu), row k for step k); stops at the first
-        termination. Always records, whatever ``record`` says."""
+        (n, 5, 3), optional ``static_support`` (n,) bool) from reference-state init, one control
+        step per frame, joint targets = the next frame's hinge angles (+ ``residuals`` (n, nu), row
+        k for step k); stops at the first termination. The COM-over-support check runs in the
+        target frames that hold ``static_support`` (computed by :func:`static_support_frames` when
+        absent). Always records, whatever ``record`` says."""
         qpos, qvel = np.asarray(reference["qpos"], dtype=float), np.asarray(reference["qvel"], dtype=float)
         n = len(qpos)
+        static = reference.get("static_support")
+        static = static_support_frames(self.model, qpos) if static is None else np.asarray(static, dtype=bool)
         targets = qpos[:, self._hinge_qpos]
         frames = np.minimum(np.arange(n) + 1, n - 1)
         if residuals is not None:
@@ -302,8 +310,8 @@ class Executor:
         record, self.record = self.record, True
         try:
             self.reset(qpos[0], qvel[0], capacity=n)
-            for target in targets:
-                if self.step(target).done:
+            for target, static_balance in zip(targets, static[frames].tolist()):
+                if self.step(target, static_balance).done:
                     break
             self._rollout.frame[: self._step] = frames[: self._step]
             return self.rollout(reference)

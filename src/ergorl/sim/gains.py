@@ -87,10 +87,10 @@ GAIN_SETS: Mapping[str, Mapping[str, JointGains]] = MappingProxyType(
     {"ase": ASE_GAINS, "isaacgymenvs": ISAACGYMENVS_GAINS})
 DEFAULT_GAIN_SET = "ase"
 # The workflow's defaults (config keys humanoid.stiffness and humanoid.damping), measured in the
-# README: kp x 3 holds quiet standing to ~4 mm drift; kd x 0.3 lifts the speed cap
-# torque_limit / kd of the unclamped joint damping to 6.7-17 rad/s (shoulder 8.3; 2.5 at kd x 1).
+# README: kp x 3 holds quiet standing to ~4 mm drift; kd stays the base set's: the speed
+# cap torque_limit / kd of the unclamped joint damping is then 2-5 rad/s (0.7-1.7 at kd x 3).
 DEFAULT_STIFFNESS = 3.0
-DEFAULT_DAMPING = 0.3
+DEFAULT_DAMPING = 1.0
 
 # Strength index (1.0 = reference male of 75 kg) follows ergorl.body.subjects: sex factor times
 # (mass / 75 kg)^(2/3) (muscle cross-section ~ mass^(2/3)). The reference body (48.9 kg, a male

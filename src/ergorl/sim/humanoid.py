@@ -52,6 +52,8 @@ Notes
   arm retargeting needs; the head follows the humanoid's own proportions.
 * Standing on zero targets (ASE gains) settles into a static backward lean: COM ~2.3 cm behind the
   ankles and the pelvis ~1.6-1.9 cm back after 5 s (PD sag; the ankles give only ~1.9 x m g h).
+* kd is joint damping, which MuJoCo does not clamp by the actuator's forcerange: a joint cannot
+  move faster than ``torque_limit / kd`` (``humanoid.damping`` scales kd on its own for this).
 """
 
 from __future__ import annotations

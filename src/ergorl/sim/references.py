@@ -15,6 +15,7 @@ from ergorl.data.clips import load_clip
 from ergorl.sim.gains import DEFAULT_DAMPING, DEFAULT_GAIN_SET, DEFAULT_STIFFNESS
 from ergorl.sim.humanoid import KEY_SITES, write_humanoid_xml
 from ergorl.sim.retarget import FPS, KEYPOINTS, hinge_ranges, ik_model, solve_clip
+from ergorl.sim.safety import static_support_frames
 
 log = logging.getLogger(__name__)
 
@@ -49,7 +50,8 @@ def _retarget_one(args: tuple[dict, str, float, str]) -> dict:
     lo, hi = hinge_ranges(model)
     violations = int(np.sum((result.qpos[:, 7:] < lo) | (result.qpos[:, 7:] > hi)))
     errors = result.errors_m
-    np.savez(out_path, qpos=result.qpos, qvel=result.qvel, key_positions=result.key_positions,
+    static = static_support_frames(mujoco.MjModel.from_xml_path(model_xml), result.qpos)
+    np.savez(out_path, qpos=result.qpos, qvel=result.qvel, key_positions=result.key_positions, static_support=static,
              key_names=np.array(KEY_SITES), keypoints=np.array(KEYPOINTS), targets=result.targets,
              achieved=result.achieved, phase_labels=clip.frame_actions, phase_index=phase_indices(clip.frame_actions),
              fps=np.array(FPS), category=np.array(clip.category))
@@ -58,7 +60,7 @@ def _retarget_one(args: tuple[dict, str, float, str]) -> dict:
         "ik_err_mean_cm": float(errors.mean() * 100), "ik_err_max_cm": float(errors.max() * 100),
         "ik_err_p95_cm": float(np.percentile(errors, 95) * 100), "limit_violations": violations,
         "limit_clipped": result.limit_clipped, "heading_deg": float(np.degrees(result.heading_rad)),
-        "floor_shift_m": result.floor_shift_m,
+        "floor_shift_m": result.floor_shift_m, "static_support_frac": float(static.mean()),
         "max_joint_step_rad": float(np.abs(np.diff(result.qpos[:, 7:], axis=0)).max()),
         "path": str(out_path),
     }

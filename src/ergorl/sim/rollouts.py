@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import json
 import logging
+import math
 import zlib
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import asdict
@@ -55,6 +56,7 @@ def _clip_episodes(args: tuple) -> list[dict]:
                                ref_final_xy=reference["qpos"][-1, :2])
         rows.append({"episode_id": episode_id, "clip_id": row["clip_id"], "subject_id": row["subject_id"],
                      "category": row["category"], "split": row["split"], "scene_index": k,
+                     "reference_static_frac": float(np.mean(reference["static_support"])) if "static_support" in reference else math.nan,
                      **scene.record(), **asdict(rollout.summary), **metrics})
     return rows
 

@@ -26,7 +26,11 @@ in this order:
     No sole-floor contact for longer than ``support_lost_grace_s`` (walking keeps a foot down).
 ``com_outside_support``
     The centre of gravity projected on the floor outside the support polygon for longer than
-    ``com_outside_grace_s`` (a walking step may leave it briefly). Centre of gravity: the
+    ``com_outside_grace_s`` **of quasi-static time**: steps checked with ``static_balance=False``
+    (frames where the demonstration itself has its COM outside its own footprint, i.e. walking
+    steps and other dynamic phases, see :func:`static_support_frames`) interrupt the count, since
+    a static criterion says nothing there; a fall in such a phase ends as ``fall`` or
+    ``non_foot_contact``. Centre of gravity: the
     whole-body COM (``subtree_com`` of the root body) combined with the payload, i.e. the downward
     ``xfrc_applied`` forces present at :meth:`SafetyMonitor.reset` as point weights.
     Support polygon: convex hull of the sole-floor contact points; fewer than three distinct or
@@ -248,6 +252,8 @@ class SoleFootprints:
         self._ids = [model.geom(name).id for name in SOLE_GEOMS]
         self._corners = [np.array([[sx, sy, -1.0] for sx in (-1.0, 1.0) for sy in (-1.0, 1.0)]) * model.geom_size[g]
                          for g in self._ids]
+        self.geom_ids: tuple[int, ...] = tuple(self._ids)  # per foot (SOLE_GEOMS order)
+        self.corners: tuple[np.ndarray, ...] = tuple(self._corners)  # (4, 3) bottom corners, sole frame
         self._tolerance = tolerance_m
         self._cache: list[tuple[tuple[float, float, float], list[Point]] | None] = [None] * len(self._ids)
 
@@ -274,6 +280,37 @@ class SoleFootprints:
         points = [(px, py) for px, py in world[:, :2].tolist()]
         self._cache[foot] = ((x, y, z), points)
         return points
+
+
+def sole_floor_points(model: mujoco.MjModel, data: mujoco.MjData, footprints: SoleFootprints,
+                      floor_tolerance_m: float) -> list[Point]:
+    """Footprint corners of the soles whose lowest corner is within ``floor_tolerance_m`` of the
+    floor (z = 0): the support of a kinematic pose, which has no contacts computed."""
+    feet = []
+    for foot, geom in enumerate(footprints.geom_ids):
+        corners_z = data.geom_xpos[geom, 2] + footprints.corners[foot] @ data.geom_xmat[geom].reshape(3, 3)[2]
+        feet.append(bool(corners_z.min() < floor_tolerance_m))
+    return footprints.points(data, tuple(feet))
+
+
+def static_support_frames(model: mujoco.MjModel, qpos: np.ndarray, floor_tolerance_m: float = 0.02,
+                          buffer_m: float = SafetyLimits.support_buffer_m) -> np.ndarray:
+    """Per frame of a kinematic reference ``qpos`` (n, nq): True where its whole-body COM lies over
+    the footprint of the soles on (within ``floor_tolerance_m`` of) the floor. Quiet standing,
+    stoops, squats and reaches hold it; walking steps leave it (the COM travels ahead of the
+    stance foot), and so do demonstrations that are unbalanced for this body."""
+    data = mujoco.MjData(model)
+    footprints = SoleFootprints(model)
+    root = model.body(ROOT_BODY).id
+    out = np.zeros(len(qpos), dtype=bool)
+    for k, q in enumerate(np.asarray(qpos, dtype=float)):
+        data.qpos[:] = q
+        mujoco.mj_kinematics(model, data)
+        mujoco.mj_comPos(model, data)
+        polygon = support_polygon(sole_floor_points(model, data, footprints, floor_tolerance_m), buffer_m)
+        com = data.subtree_com[root]
+        out[k] = polygon is not None and polygon.margin(float(com[0]), float(com[1])) >= 0.0
+    return out
 
 
 class SupportCache:
@@ -395,10 +432,13 @@ class SafetyMonitor:
         self.footprints.clear()
         self.reading = DIVERGED_READING
 
-    def check(self, data: mujoco.MjData, t_s: float, lumbar: LumbarLoad | None = None) -> str | None:
+    def check(self, data: mujoco.MjData, t_s: float, lumbar: LumbarLoad | None = None,
+              static_balance: bool = True) -> str | None:
         """The first termination reason that holds at time ``t_s``, else ``None``; never raises on a
         diverged state. ``lumbar``: the load already computed for this state (else computed here,
-        which runs ``mj_rnePostConstraint``). The measurements go to :attr:`reading`."""
+        which runs ``mj_rnePostConstraint``). ``static_balance``: whether this is a quasi-static
+        moment, in which the COM must stay over the support (False in a dynamic phase of the
+        demonstration; the margin is still measured). The measurements go to :attr:`reading`."""
         views = self._views if data is self._data else self._bind(data)
         if self._diverged(views):
             self.reading = DIVERGED_READING
@@ -416,7 +456,7 @@ class SafetyMonitor:
         self.action_limit_exceeded |= above_action
         self.reading = SafetyReading(lumbar, com, balance, support, margin, contacts.feet_in_contact, above_action)
         unsupported_s = self._unsupported.update(support is None, t_s)
-        outside_s = self._com_outside.update(margin < 0.0, t_s)
+        outside_s = self._com_outside.update(static_balance and margin < 0.0, t_s)
 
         if self._beyond_joint_limit(views.hinges):
             return JOINT_LIMIT
