@@ -1,0 +1,300 @@
+"""REBA (Rapid Entire Body Assessment; Hignett & McAtamney 2000), discrete and smooth.
+
+:func:`reba_score` follows the published procedure and tables A, B and C exactly
+(``../shared/reference/ergonomics.md`` section 1; Table A row trunk 5 / neck 3 is
+``[7, 8, 9, 9]`` and Table C at A = 5, B = 8 is ``8``, the two circulating typos corrected).
+
+Angle conventions (degrees): flexion positive, extension negative; side bend, twist, abduction
+and deviation are magnitudes. Tolerances (documented choices, not part of the published method):
+
+* ``UPRIGHT_TOLERANCE_DEG`` = 5: a trunk within +-5 deg of upright scores 1 (the "upright"
+  band needs a tolerance in practice; Busch et al. and PoseRisk use 5 deg), and a neck counts as
+  extended (score 2) only beyond 5 deg of extension.
+* ``ADJUSTMENT_TOLERANCE_DEG`` = 10: a trunk or neck counts as twisted or side-bent, an upper arm
+  as abducted (or rotated) and a wrist as deviated when that magnitude exceeds 10 deg.
+
+Group B (arm, wrist) is scored for one arm per :class:`RebaPosture`; :func:`reba_score_bilateral`
+scores both arms and carries the higher Score B forward, as practice recommends.
+
+:func:`reba_smooth` is a continuous surrogate for learning: every band edge becomes a logistic
+step (``width_deg`` wide), the tables are read by multilinear interpolation over their integer
+grid (monotone, because the tables are), and the load, coupling and activity terms stay additive.
+At postures away from band edges it equals :func:`reba_score` (before the final rounding).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+UPRIGHT_TOLERANCE_DEG = 5.0
+ADJUSTMENT_TOLERANCE_DEG = 10.0
+SMOOTH_WIDTH_DEG = 1.0  # logistic step width of reba_smooth at each band edge
+LOAD_BANDS_KG = (5.0, 10.0)  # <5 kg: 0, 5-10 kg: 1, >10 kg: 2
+
+# Table A[trunk 1-5][neck 1-3][legs 1-4]
+TABLE_A = np.array([
+    [[1, 2, 3, 4], [1, 2, 3, 4], [3, 3, 5, 6]],
+    [[2, 3, 4, 5], [3, 4, 5, 6], [4, 5, 6, 7]],
+    [[2, 4, 5, 6], [4, 5, 6, 7], [5, 6, 7, 8]],
+    [[3, 5, 6, 7], [5, 6, 7, 8], [6, 7, 8, 9]],
+    [[4, 6, 7, 8], [6, 7, 8, 9], [7, 8, 9, 9]],
+], dtype=float)
+# Table B[upper arm 1-6][lower arm 1-2][wrist 1-3]
+TABLE_B = np.array([
+    [[1, 2, 2], [1, 2, 3]],
+    [[1, 2, 3], [2, 3, 4]],
+    [[3, 4, 5], [4, 5, 5]],
+    [[4, 5, 5], [5, 6, 7]],
+    [[6, 7, 8], [7, 8, 8]],
+    [[7, 8, 8], [8, 9, 9]],
+], dtype=float)
+# Table C[score A 1-12][score B 1-12]
+TABLE_C = np.array([
+    [1, 1, 1, 2, 3, 3, 4, 5, 6, 7, 7, 7],
+    [1, 2, 2, 3, 4, 4, 5, 6, 6, 7, 7, 8],
+    [2, 3, 3, 3, 4, 5, 6, 7, 7, 8, 8, 8],
+    [3, 4, 4, 4, 5, 6, 7, 8, 8, 9, 9, 9],
+    [4, 4, 4, 5, 6, 7, 8, 8, 9, 9, 9, 9],
+    [6, 6, 6, 7, 8, 8, 9, 9, 10, 10, 10, 10],
+    [7, 7, 7, 8, 9, 9, 9, 10, 10, 11, 11, 11],
+    [8, 8, 8, 9, 10, 10, 10, 10, 10, 11, 11, 11],
+    [9, 9, 9, 10, 10, 10, 11, 11, 11, 12, 12, 12],
+    [10, 10, 10, 11, 11, 11, 11, 12, 12, 12, 12, 12],
+    [11, 11, 11, 11, 12, 12, 12, 12, 12, 12, 12, 12],
+    [12, 12, 12, 12, 12, 12, 12, 12, 12, 12, 12, 12],
+], dtype=float)
+
+ACTION_LEVELS = ((1, "negligible"), (3, "low"), (7, "medium"), (10, "high"), (15, "very high"))
+
+
+@dataclass(frozen=True)
+class RebaPosture:
+    """One posture to score. Angles in degrees (flexion +, extension -; the others magnitudes)."""
+
+    trunk_flexion: float = 0.0
+    trunk_side_bend: float = 0.0
+    trunk_twist: float = 0.0
+    neck_flexion: float = 10.0
+    neck_side_bend: float = 0.0
+    neck_twist: float = 0.0
+    knee_flexion: float = 0.0
+    bilateral_support: bool = True
+    upper_arm_flexion: float = 0.0
+    upper_arm_abduction: float = 0.0
+    shoulder_raised: bool = False
+    arm_supported: bool = False
+    elbow_flexion: float = 80.0
+    wrist_flexion: float = 0.0
+    wrist_deviation: float = 0.0
+    load_kg: float = 0.0
+    shock: bool = False
+    coupling: int = 0
+    activity: int = 0
+
+    def __post_init__(self) -> None:
+        if self.coupling not in (0, 1, 2, 3):
+            raise ValueError(f"coupling must be 0 (good) .. 3 (unacceptable), got {self.coupling!r}")
+        if self.activity not in (0, 1, 2, 3):
+            raise ValueError(f"activity must be 0..3 (one point per activity criterion), got {self.activity!r}")
+        if self.load_kg < 0:
+            raise ValueError(f"load_kg must be >= 0, got {self.load_kg!r}")
+
+
+# ================================================================================ body parts
+
+
+def trunk_score(flexion: float, side_bend: float = 0.0, twist: float = 0.0) -> int:
+    """1 upright; 2 for 0-20 deg flexion or extension; 3 for 20-60 flexion or > 20 extension;
+    4 above 60 flexion; +1 twisted or side-bent (range 1-5)."""
+    if abs(flexion) <= UPRIGHT_TOLERANCE_DEG:
+        base = 1
+    elif flexion > 60.0:
+        base = 4
+    elif abs(flexion) > 20.0:
+        base = 3
+    else:
+        base = 2
+    return base + int(side_bend > ADJUSTMENT_TOLERANCE_DEG or twist > ADJUSTMENT_TOLERANCE_DEG)
+
+
+def neck_score(flexion: float, side_bend: float = 0.0, twist: float = 0.0) -> int:
+    """1 for 0-20 deg flexion; 2 above 20 flexion or in extension (beyond the upright tolerance);
+    +1 twisted or side-bent."""
+    base = 2 if flexion > 20.0 or flexion < -UPRIGHT_TOLERANCE_DEG else 1
+    return base + int(side_bend > ADJUSTMENT_TOLERANCE_DEG or twist > ADJUSTMENT_TOLERANCE_DEG)
+
+
+def legs_score(knee_flexion: float, bilateral_support: bool = True) -> int:
+    """1 bilateral weight bearing, 2 unilateral/unstable; +1 knees 30-60 deg, +2 above 60 deg."""
+    base = 1 if bilateral_support else 2
+    if knee_flexion > 60.0:
+        return base + 2
+    return base + int(knee_flexion > 30.0)
+
+
+def upper_arm_score(flexion: float, abduction: float = 0.0, shoulder_raised: bool = False,
+                    arm_supported: bool = False) -> int:
+    """1 for 20 ext - 20 flex; 2 for > 20 ext or 20-45 flex; 3 for 45-90; 4 above 90; +1 abducted
+    or rotated, +1 shoulder raised, -1 arm supported or leaning (range 1-6)."""
+    if flexion > 90.0:
+        base = 4
+    elif flexion > 45.0:
+        base = 3
+    elif abs(flexion) > 20.0:
+        base = 2
+    else:
+        base = 1
+    score = base + int(abduction > ADJUSTMENT_TOLERANCE_DEG) + int(shoulder_raised) - int(arm_supported)
+    return max(score, 1)
+
+
+def lower_arm_score(elbow_flexion: float) -> int:
+    """1 for 60-100 deg elbow flexion, else 2."""
+    return 1 if 60.0 <= elbow_flexion <= 100.0 else 2
+
+
+def wrist_score(flexion: float, deviation: float = 0.0) -> int:
+    """1 for 0-15 deg flexion/extension, 2 beyond; +1 deviated or twisted."""
+    return (2 if abs(flexion) > 15.0 else 1) + int(deviation > ADJUSTMENT_TOLERANCE_DEG)
+
+
+def load_score(load_kg: float, shock: bool = False) -> int:
+    """0 below 5 kg, 1 for 5-10 kg, 2 above 10 kg; +1 shock or rapid build-up of force."""
+    low, high = LOAD_BANDS_KG
+    base = 2 if load_kg > high else 1 if load_kg >= low else 0
+    return base + int(shock)
+
+
+# ==================================================================================== tables
+
+
+def table_a(trunk: int, neck: int, legs: int) -> int:
+    return int(TABLE_A[trunk - 1, neck - 1, legs - 1])
+
+
+def table_b(upper_arm: int, lower_arm: int, wrist: int) -> int:
+    return int(TABLE_B[upper_arm - 1, lower_arm - 1, wrist - 1])
+
+
+def table_c(score_a: int, score_b: int) -> int:
+    return int(TABLE_C[score_a - 1, score_b - 1])
+
+
+@dataclass(frozen=True)
+class RebaBreakdown:
+    """Every intermediate score of one assessment."""
+
+    trunk: int
+    neck: int
+    legs: int
+    upper_arm: int
+    lower_arm: int
+    wrist: int
+    load: int
+    score_a: int
+    score_b: int
+    score_c: int
+    final: int
+
+    @property
+    def risk_level(self) -> str:
+        return risk_level(self.final)
+
+
+def reba_breakdown(p: RebaPosture) -> RebaBreakdown:
+    """All REBA scores of a posture (Score A = Table A + load, B = Table B + coupling,
+    final = Table C + activity)."""
+    trunk = trunk_score(p.trunk_flexion, p.trunk_side_bend, p.trunk_twist)
+    neck = neck_score(p.neck_flexion, p.neck_side_bend, p.neck_twist)
+    legs = legs_score(p.knee_flexion, p.bilateral_support)
+    upper = upper_arm_score(p.upper_arm_flexion, p.upper_arm_abduction, p.shoulder_raised, p.arm_supported)
+    lower = lower_arm_score(p.elbow_flexion)
+    wrist = wrist_score(p.wrist_flexion, p.wrist_deviation)
+    load = load_score(p.load_kg, p.shock)
+    score_a = table_a(trunk, neck, legs) + load
+    score_b = table_b(upper, lower, wrist) + p.coupling
+    score_c = table_c(score_a, score_b)
+    return RebaBreakdown(trunk, neck, legs, upper, lower, wrist, load, score_a, score_b, score_c,
+                         score_c + p.activity)
+
+
+def reba_score(p: RebaPosture) -> int:
+    """The final REBA score of ``p``, an int in 1..15."""
+    return reba_breakdown(p).final
+
+
+def reba_score_bilateral(p: RebaPosture, other_arm: RebaPosture) -> int:
+    """Final score with Group B taken from whichever arm (``p``'s or ``other_arm``'s arm fields)
+    has the higher Score B; trunk, neck, legs, load and activity come from ``p``."""
+    a, b = reba_breakdown(p), reba_breakdown(other_arm)
+    score_b = max(a.score_b, b.score_b)
+    return table_c(a.score_a, score_b) + p.activity
+
+
+def risk_level(score: float) -> str:
+    """REBA action-level name of a (possibly fractional) score."""
+    for upper, name in ACTION_LEVELS:
+        if score <= upper + 0.5:
+            return name
+    return ACTION_LEVELS[-1][1]
+
+
+# ============================================================================ smooth version
+
+
+def _step(x: Any, edge: float, width: float) -> np.ndarray:
+    """Logistic step from 0 to 1 around ``edge`` (x and edge in degrees)."""
+    return 0.5 * (1.0 + np.tanh((np.asarray(x, dtype=float) - edge) / (2.0 * width)))
+
+
+def _interp(table: np.ndarray, *coords: np.ndarray) -> np.ndarray:
+    """Multilinear interpolation of ``table`` at 1-based fractional indices (clipped to the grid)."""
+    coords = [np.clip(np.asarray(c, dtype=float) - 1.0, 0.0, n - 1.0) for c, n in zip(coords, table.shape)]
+    coords = np.broadcast_arrays(*coords)
+    low = [np.minimum(np.floor(c).astype(int), n - 2) if n > 1 else np.zeros_like(c, dtype=int)
+           for c, n in zip(coords, table.shape)]
+    frac = [c - lo for c, lo in zip(coords, low)]
+    out = np.zeros(coords[0].shape)
+    for corner in range(2 ** table.ndim):
+        weight = np.ones(coords[0].shape)
+        index = []
+        for axis in range(table.ndim):
+            bit = (corner >> axis) & 1
+            weight = weight * (frac[axis] if bit else 1.0 - frac[axis])
+            index.append(np.minimum(low[axis] + bit, table.shape[axis] - 1))
+        out = out + weight * table[tuple(index)]
+    return out
+
+
+def reba_smooth(trunk_flexion, trunk_side_bend, trunk_twist, neck_flexion, neck_side_bend, neck_twist,
+                knee_flexion, bilateral_support, upper_arm_flexion, upper_arm_abduction, elbow_flexion,
+                load_kg, wrist_flexion=0.0, wrist_deviation=0.0, shoulder_raised=0.0, arm_supported=0.0,
+                shock=0.0, coupling=0.0, activity=0.0, width_deg: float = SMOOTH_WIDTH_DEG) -> np.ndarray:
+    """Continuous REBA (1..15) of arrays of posture fields (same meaning as :class:`RebaPosture`;
+    booleans may be fractions in [0, 1]). Broadcasts over any shape."""
+    w = width_deg
+    tf = np.asarray(trunk_flexion, dtype=float)
+    trunk = (1.0 + _step(np.abs(tf), UPRIGHT_TOLERANCE_DEG, w) + _step(tf, 20.0, w) + _step(-tf, 20.0, w)
+             + _step(tf, 60.0, w)
+             + np.maximum(_step(trunk_side_bend, ADJUSTMENT_TOLERANCE_DEG, w), _step(trunk_twist, ADJUSTMENT_TOLERANCE_DEG, w)))
+    nf = np.asarray(neck_flexion, dtype=float)
+    neck = (1.0 + np.maximum(_step(nf, 20.0, w), _step(-nf, UPRIGHT_TOLERANCE_DEG, w))
+            + np.maximum(_step(neck_side_bend, ADJUSTMENT_TOLERANCE_DEG, w), _step(neck_twist, ADJUSTMENT_TOLERANCE_DEG, w)))
+    legs = 1.0 + (1.0 - np.asarray(bilateral_support, dtype=float)) + _step(knee_flexion, 30.0, w) + _step(knee_flexion, 60.0, w)
+    uf = np.asarray(upper_arm_flexion, dtype=float)
+    upper = (1.0 + np.maximum(_step(uf, 20.0, w), _step(-uf, 20.0, w)) + _step(uf, 45.0, w) + _step(uf, 90.0, w)
+             + _step(upper_arm_abduction, ADJUSTMENT_TOLERANCE_DEG, w) + np.asarray(shoulder_raised, dtype=float)
+             - np.asarray(arm_supported, dtype=float))
+    upper = np.maximum(upper, 1.0)
+    ef = np.asarray(elbow_flexion, dtype=float)
+    lower = 2.0 - _step(ef, 60.0, w) * (1.0 - _step(ef, 100.0, w))
+    wrist = 1.0 + _step(np.abs(np.asarray(wrist_flexion, dtype=float)), 15.0, w) + _step(wrist_deviation, ADJUSTMENT_TOLERANCE_DEG, w)
+    low, high = LOAD_BANDS_KG
+    load_w = 0.25  # kg
+    load = _step(load_kg, low, load_w) + _step(load_kg, high, load_w) + np.asarray(shock, dtype=float)
+    score_a = _interp(TABLE_A, trunk, neck, legs) + load
+    score_b = _interp(TABLE_B, upper, lower, wrist) + np.asarray(coupling, dtype=float)
+    return _interp(TABLE_C, score_a, score_b) + np.asarray(activity, dtype=float)
