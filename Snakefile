@@ -15,6 +15,7 @@ include: "workflow/rules/common.smk"
 include: "workflow/rules/data.smk"
 include: "workflow/rules/body.smk"
 include: "workflow/rules/sim.smk"
+include: "workflow/rules/risk.smk"
 include: "workflow/rules/report.smk"
 
 
@@ -27,3 +28,5 @@ rule all:
         rules.postures.output.postures,
         rules.reference_rollouts.output.summary,
         rules.reference_rollouts.output.figure,
+        rules.evaluate_risk.output.report,
+        rules.evaluate_risk.output.figure,

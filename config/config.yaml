@@ -74,3 +74,37 @@ safety:                      # hard terminations
   com_outside_grace_s: 0.5   # COM may leave the support polygon this long (e.g. a step)
   support_lost_grace_s: 0.5  # no foot on the floor for longer than this = support lost
   support_buffer_m: 0.01
+
+risk:                        # rule-based risk, diffusion teacher, calibration, student (README, "Risk")
+  window_frames: 32          # H: control steps per window (the policy's history length)
+  tail_threshold: 0.8        # u_hi: tail event u >= 0.8 on the calibrated scale (REBA ~12.2)
+  coupling: 1                # REBA coupling of the virtual payload: 1 = fair (no handle)
+  windows:                   # physics rollouts the windows come from
+    episodes_per_clip: 24    # episodes per clip, each from a random reference frame
+    episode_steps: 48        # control steps per episode
+    stride: 8                # a window ends every 8 steps (from step H - 1)
+    residual_scale_rad: 0.25 # random smooth joint residual: amplitude U(0, 1) x this, clipped at 2x
+    residual_knot_s: 0.25    # spline knot spacing of the residual
+  teacher:                   # conditional DDPM over the scalar risk
+    hidden: 128
+    layers: 3
+    diffusion_steps: 100
+    sampler: ddpm            # ddpm (ancestral, every step) | ddim (deterministic, ddim_steps)
+    ddim_steps: 20
+    label_noise_reba: 1.0    # rater variability added to the rule targets (REBA points, SD)
+    epochs: 200
+    batch_size: 256
+    lr: 0.001
+    weight_decay: 0.0001
+    target_samples: 8        # S: samples per window for the distillation targets (mu, rho)
+    calibration_knots: 64
+  student:                   # MLP (mu_hat, rho_hat), MSE on the teacher's targets
+    hidden: 64
+    layers: 2
+    epochs: 300
+    batch_size: 256
+    lr: 0.002
+    weight_decay: 0.00001
+  eval:
+    teacher_samples: 64      # samples per held-out window for the teacher's own (mu, rho)
+    timing_repeats: 20

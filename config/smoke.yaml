@@ -12,3 +12,14 @@ clips:
   stride_frames: 120
 scenes:
   per_clip: 2
+risk:
+  windows:
+    episodes_per_clip: 8
+  teacher:
+    epochs: 40
+    diffusion_steps: 50
+  student:
+    epochs: 60
+  eval:
+    teacher_samples: 32
+    timing_repeats: 5

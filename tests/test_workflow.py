@@ -63,7 +63,23 @@ def test_smoke_workflow_builds_everything(workdir):
     assert not (workdir / "results/rto/failed.tsv").read_text().strip().split("\n")[1:]  # no clip crashed
     summary = json.loads((workdir / "results/rto/summary.json").read_text())
     assert summary["episodes"] == len(rto) and 0.0 <= summary["success_rate"] <= 1.0
+    windows = np.load(workdir / "results/risk/windows.npz")
+    assert windows["X"].shape[0] == len(windows["rule_risk"]) > 50 and np.isfinite(windows["X"]).all()
+    assert set(windows["split"]) == {"train", "val"}
+    assert not set(windows["clip_id"][windows["split"] == "val"]) & set(windows["clip_id"][windows["split"] == "train"])
+    report = json.loads((workdir / "results/risk/eval.json").read_text())
+    assert report["calibration"]["monotone"] and 0 <= report["calibration"]["min"] <= report["calibration"]["max"] <= 1
+    assert report["teacher"]["mean_sample_std"] > 0 and report["val_windows"] > 0
+    assert report["timing"]["envs_8"]["speedup"] > 10  # the full criterion (100x) is checked on the default
+    from ergorl.risk.models import load_student, load_teacher
+    teacher, student = load_teacher(workdir / "results/risk/teacher.pt"), load_student(workdir / "results/risk/student.pt")
+    x = windows["X"][:5]
+    mu, rho = teacher.stats(x, 8)
+    mu_hat, rho_hat = student.predict(x)
+    assert mu.shape == rho.shape == mu_hat.shape == rho_hat.shape == (5,)
+    assert teacher.sample(x, 3).shape == (5, 3)
     for rel in ("results/figures/postures.png", "results/figures/retarget_check.png",
+                "results/figures/risk_calibration.png", "results/risk/calibration.json",
                 "results/data/body_models/smpl/SMPL_NEUTRAL.pkl", "results/data/babel/train.json",
                 "logs/data/clips.log", "benchmarks/data/clips.tsv"):
         assert (workdir / rel).is_file(), rel

@@ -118,4 +118,57 @@ properties:
       com_outside_grace_s: {type: number, minimum: 0, default: 0.5}
       support_lost_grace_s: {type: number, minimum: 0, default: 0.5}
       support_buffer_m: {type: number, minimum: 0, default: 0.01}
+  risk:
+    type: object
+    additionalProperties: false
+    default: {}
+    properties:
+      window_frames: {type: integer, minimum: 2, default: 32}
+      tail_threshold: {type: number, exclusiveMinimum: 0, exclusiveMaximum: 1, default: 0.8}
+      coupling: {type: integer, minimum: 0, maximum: 3, default: 1}
+      windows:
+        type: object
+        additionalProperties: false
+        default: {}
+        properties:
+          episodes_per_clip: {type: integer, minimum: 1, default: 24}
+          episode_steps: {type: integer, minimum: 2, default: 48}
+          stride: {type: integer, minimum: 1, default: 8}
+          residual_scale_rad: {type: number, minimum: 0, default: 0.25}
+          residual_knot_s: {type: number, exclusiveMinimum: 0, default: 0.25}
+      teacher:
+        type: object
+        additionalProperties: false
+        default: {}
+        properties:
+          hidden: {type: integer, minimum: 1, default: 128}
+          layers: {type: integer, minimum: 1, default: 3}
+          diffusion_steps: {type: integer, minimum: 2, default: 100}
+          sampler: {enum: [ddpm, ddim], default: ddpm}
+          ddim_steps: {type: integer, minimum: 1, default: 20}
+          label_noise_reba: {type: number, minimum: 0, default: 1.0}
+          epochs: {type: integer, minimum: 1, default: 200}
+          batch_size: {type: integer, minimum: 1, default: 256}
+          lr: {type: number, exclusiveMinimum: 0, default: 0.001}
+          weight_decay: {type: number, minimum: 0, default: 0.0001}
+          target_samples: {type: integer, minimum: 1, default: 8}
+          calibration_knots: {type: integer, minimum: 2, default: 64}
+      student:
+        type: object
+        additionalProperties: false
+        default: {}
+        properties:
+          hidden: {type: integer, minimum: 1, default: 64}
+          layers: {type: integer, minimum: 1, default: 2}
+          epochs: {type: integer, minimum: 1, default: 300}
+          batch_size: {type: integer, minimum: 1, default: 256}
+          lr: {type: number, exclusiveMinimum: 0, default: 0.002}
+          weight_decay: {type: number, minimum: 0, default: 0.00001}
+      eval:
+        type: object
+        additionalProperties: false
+        default: {}
+        properties:
+          teacher_samples: {type: integer, minimum: 1, default: 64}
+          timing_repeats: {type: integer, minimum: 1, default: 20}
 required: [selection]

@@ -1,0 +1,197 @@
+"""Risk-window features and the rule-based risk target.
+
+A window is the last ``H`` control steps (the policy's history, 32 by default) of one simulated
+episode, as a :class:`FrameBlock`. :func:`window_features` turns it, with the episode context
+(payload, scene) and the subject's descriptors, into one feature vector with named blocks
+(:data:`FEATURE_BLOCKS`):
+
+``skeleton``  hinge angles at the last frame, mean |velocity| over the window, last velocity, RMS
+              acceleration (finite differences of velocity), all 28 hinges;
+``reba``      the REBA cues of :mod:`ergorl.risk.posture` at the last frame, their window mean and
+              max, the smooth REBA at the last frame, its window mean and max, the discrete REBA
+              at the last frame and the activity score;
+``lumbar``    L5/S1 compression (kN) last / mean / max, flexion moment (kN m) last / max, axial force (kN) last;
+``context``   payload (kg), scene kind one-hot, COM margin (m) last / min, pelvis height (m) last:
+              the stand-in for the paper's visual-context features;
+``subject``   stature, mass, BMI, strength index, trunk/shoulder/knee flexion ROM, sex code.
+
+The rule-based risk of a window (:func:`rule_risk`, REBA-like 1..15 scale) is the smooth REBA of
+its last frame (both arms scored, the worse Group B carried) plus one point above the NIOSH
+action limit (3400 N) and one more above the maximum permissible limit (6400 N) of L5/S1
+compression (smooth steps 200 N wide), clipped to 1..15. Its activity score is one point for a
+rapid, large-range posture change: trunk flexion spanning more than 30 deg within the window.
+(The other two REBA activity criteria, postures held > 1 min and > 4 repetitions per minute,
+need more than a one-second window.) ``u = (risk - 1) / 14`` is the normalised intensity.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass, fields
+from typing import Any
+
+import numpy as np
+
+from ergorl.risk import reba
+from ergorl.risk.posture import CUE_INDEX, CUE_NAMES, posture_cues
+from ergorl.sim.humanoid import JOINT_NAMES
+
+CONTROL_DT_S = 1.0 / 30.0
+SCENE_KINDS: tuple[str, ...] = ("corridor_corner", "low_clearance", "target_region")
+SUBJECT_FIELDS: tuple[str, ...] = ("stature_m", "mass_kg", "bmi", "strength_index", "rom_trunk_flexion_deg",
+                                   "rom_shoulder_flexion_deg", "rom_knee_flexion_deg")
+SEX_CODE = {"male": 1.0, "female": 0.0, "neutral": 0.5}
+RAPID_CHANGE_DEG = 30.0  # trunk-flexion range within a window that counts as a rapid, large change
+LUMBAR_STEP_N = 200.0
+ACTION_LIMIT_N = 3400.0
+MAX_LIMIT_N = 6400.0
+REBA_MIN, REBA_MAX = 1.0, 15.0
+
+
+def to_unit(risk: np.ndarray) -> np.ndarray:
+    """REBA-like score (1..15) -> normalised intensity u in [0, 1]."""
+    return np.clip((np.asarray(risk, dtype=float) - REBA_MIN) / (REBA_MAX - REBA_MIN), 0.0, 1.0)
+
+
+def to_reba(u: np.ndarray) -> np.ndarray:
+    """Normalised intensity u -> the 1..15 REBA-like scale of the paper's tables."""
+    return REBA_MIN + (REBA_MAX - REBA_MIN) * np.asarray(u, dtype=float)
+
+
+@dataclass(frozen=True)
+class FrameBlock:
+    """Per-step records of consecutive control steps (F frames)."""
+
+    joint_angles: np.ndarray  # (F, 28) rad
+    joint_velocities: np.ndarray  # (F, 28) rad/s
+    xpos: np.ndarray  # (F, len(posture.BODIES), 3)
+    xmat: np.ndarray  # (F, len(posture.FRAMES), 3, 3)
+    feet_on_floor: np.ndarray  # (F, 2) bool
+    compression_n: np.ndarray  # (F,)
+    flexion_moment_nm: np.ndarray  # (F,)
+    axial_force_n: np.ndarray  # (F,)
+    com_margin_m: np.ndarray  # (F,)
+
+    def __len__(self) -> int:
+        return len(self.joint_angles)
+
+    def window(self, end: int, length: int) -> "FrameBlock":
+        """Frames ``end - length + 1 .. end`` (inclusive)."""
+        start = end - length + 1
+        if start < 0 or end >= len(self):
+            raise IndexError(f"window [{start}, {end}] outside 0..{len(self) - 1}")
+        return FrameBlock(**{f.name: getattr(self, f.name)[start:end + 1] for f in fields(self)})
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        return {f.name: getattr(self, f.name) for f in fields(self)}
+
+
+@dataclass(frozen=True)
+class EpisodeContext:
+    """What a window's features need besides the frames."""
+
+    payload_kg: float
+    scene_kind: str
+    subject: Mapping[str, Any]
+
+
+def _block_names() -> dict[str, list[str]]:
+    skeleton = [f"{stat}_{joint}" for stat in ("angle", "mean_abs_vel", "vel", "rms_acc") for joint in JOINT_NAMES]
+    reba_names = ([f"{c}_last" for c in CUE_NAMES] + [f"{c}_mean" for c in CUE_NAMES] + [f"{c}_max" for c in CUE_NAMES]
+                  + ["reba_smooth_last", "reba_smooth_mean", "reba_smooth_max", "reba_last", "activity"])
+    lumbar = ["compression_kn_last", "compression_kn_mean", "compression_kn_max", "flexion_moment_knm_last",
+              "flexion_moment_knm_max", "axial_force_kn_last"]
+    context = ["payload_kg", *[f"scene_{k}" for k in SCENE_KINDS], "com_margin_last", "com_margin_min", "pelvis_height_last"]
+    subject = [*SUBJECT_FIELDS, "sex_code"]
+    return {"skeleton": skeleton, "reba": reba_names, "lumbar": lumbar, "context": context, "subject": subject}
+
+
+_BLOCKS = _block_names()
+FEATURE_NAMES: tuple[str, ...] = tuple(name for names in _BLOCKS.values() for name in names)
+FEATURE_BLOCKS: dict[str, slice] = {}
+_start = 0
+for _name, _names in _BLOCKS.items():
+    FEATURE_BLOCKS[_name] = slice(_start, _start + len(_names))
+    _start += len(_names)
+N_FEATURES = len(FEATURE_NAMES)
+
+
+def activity_score(cues: np.ndarray) -> float:
+    """REBA activity from a window's cues: 1 if trunk flexion spans more than 30 deg, else 0."""
+    trunk = cues[:, CUE_INDEX["trunk_flexion"]]
+    return float(np.ptp(trunk) > RAPID_CHANGE_DEG)
+
+
+def smooth_reba_of_cues(cues: np.ndarray, load_kg: float, activity: float, coupling: float = 0.0) -> np.ndarray:
+    """Smooth REBA per frame of ``cues`` (F, n_cues): both arms scored, the worse one carried."""
+    c = lambda name: cues[:, CUE_INDEX[name]]  # noqa: E731
+    per_arm = [reba.reba_smooth(c("trunk_flexion"), c("trunk_side_bend"), c("trunk_twist"), c("neck_flexion"),
+                                c("neck_side_bend"), c("neck_twist"), c("knee_flexion"), c("bilateral_support"),
+                                c(f"{side}_upper_arm_flexion"), c(f"{side}_upper_arm_abduction"),
+                                c(f"{side}_elbow_flexion"), load_kg, coupling=coupling, activity=activity)
+               for side in ("right", "left")]
+    return np.maximum(*per_arm)
+
+
+def discrete_reba_of_cues(cue_row: np.ndarray, load_kg: float, activity: int, coupling: int = 0) -> int:
+    """Discrete REBA of one frame's cues (both arms, the worse Group B carried)."""
+    c = dict(zip(CUE_NAMES, cue_row.tolist()))
+    common = dict(trunk_flexion=c["trunk_flexion"], trunk_side_bend=c["trunk_side_bend"], trunk_twist=c["trunk_twist"],
+                  neck_flexion=c["neck_flexion"], neck_side_bend=c["neck_side_bend"], neck_twist=c["neck_twist"],
+                  knee_flexion=c["knee_flexion"], bilateral_support=bool(c["bilateral_support"] > 0.5),
+                  load_kg=load_kg, coupling=coupling, activity=activity)
+    arms = [reba.RebaPosture(**common, upper_arm_flexion=c[f"{s}_upper_arm_flexion"],
+                             upper_arm_abduction=c[f"{s}_upper_arm_abduction"], elbow_flexion=c[f"{s}_elbow_flexion"])
+            for s in ("right", "left")]
+    return reba.reba_score_bilateral(*arms)
+
+
+def lumbar_points(compression_n: np.ndarray) -> np.ndarray:
+    """Risk points from L5/S1 compression: one above 3400 N, one more above 6400 N (smooth steps)."""
+    f = np.asarray(compression_n, dtype=float)
+    return reba._step(f, ACTION_LIMIT_N, LUMBAR_STEP_N / 2) + reba._step(f, MAX_LIMIT_N, LUMBAR_STEP_N / 2)
+
+
+def rule_risk(smooth_reba_last: float, compression_last_n: float) -> float:
+    """Rule-based risk of a window (1..15): smooth REBA + lumbar points, clipped."""
+    return float(np.clip(smooth_reba_last + lumbar_points(compression_last_n), REBA_MIN, REBA_MAX))
+
+
+def subject_vector(subject: Mapping[str, Any]) -> np.ndarray:
+    values = [float(subject[name]) for name in SUBJECT_FIELDS]
+    return np.array([*values, SEX_CODE.get(str(subject.get("gender", "neutral")), 0.5)])
+
+
+@dataclass(frozen=True)
+class WindowRisk:
+    """A window's features and its rule-based targets."""
+
+    features: np.ndarray  # (N_FEATURES,)
+    rule_risk: float  # smooth, 1..15
+    rule_reba: int  # discrete REBA of the last frame, 1..15
+
+
+def window_features(block: FrameBlock, context: EpisodeContext, coupling: int = 0) -> WindowRisk:
+    """Features and rule targets of one window (all frames of ``block``)."""
+    cues = posture_cues(block.xpos, block.xmat, block.feet_on_floor)
+    activity = activity_score(cues)
+    smooth = smooth_reba_of_cues(cues, context.payload_kg, activity, coupling)
+    discrete = discrete_reba_of_cues(cues[-1], context.payload_kg, int(activity), coupling)
+    v = np.asarray(block.joint_velocities, dtype=float)
+    acc = np.diff(v, axis=0) / CONTROL_DT_S if len(v) > 1 else np.zeros_like(v)
+    skeleton = np.concatenate([block.joint_angles[-1], np.abs(v).mean(0), v[-1], np.sqrt((acc**2).mean(0))])
+    reba_block = np.concatenate([cues[-1], cues.mean(0), cues.max(0),
+                                 [smooth[-1], smooth.mean(), smooth.max(), discrete, activity]])
+    comp = np.asarray(block.compression_n, dtype=float) / 1000.0
+    moment = np.asarray(block.flexion_moment_nm, dtype=float) / 1000.0
+    lumbar = np.array([comp[-1], comp.mean(), comp.max(), moment[-1], moment.max(), block.axial_force_n[-1] / 1000.0])
+    if context.scene_kind not in SCENE_KINDS:
+        raise ValueError(f"unknown scene kind {context.scene_kind!r}; known: {SCENE_KINDS}")
+    kind = [float(context.scene_kind == k) for k in SCENE_KINDS]
+    margin = np.asarray(block.com_margin_m, dtype=float)
+    margin = np.where(np.isfinite(margin), margin, -1.0)  # no support at all: far outside
+    pelvis_height = float(block.xpos[-1, 0, 2])
+    ctx = np.array([context.payload_kg, *kind, margin[-1], margin.min(), pelvis_height])
+    features = np.concatenate([skeleton, reba_block, lumbar, ctx, subject_vector(context.subject)])
+    assert features.shape == (N_FEATURES,)
+    return WindowRisk(features, rule_risk(smooth[-1], block.compression_n[-1]), discrete)

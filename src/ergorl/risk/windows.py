@@ -1,0 +1,213 @@
+"""The risk-window dataset: windows of H control steps from physics rollouts of the references.
+
+For every retargeted clip, ``episodes_per_clip`` short episodes start by reference-state
+initialisation at a random frame (so the whole clip is covered, not only its first second, before
+the open-loop tracker loses balance) and track the reference for ``episode_steps`` control steps
+plus a bounded, smooth random joint residual, in the clip's scene with a payload drawn per episode.
+The residual is a cubic spline through Gaussian knots every ``residual_knot_s`` seconds, scaled by
+a per-episode amplitude ~ U(0, 1) times ``residual_scale_rad`` and clipped to twice that: the data
+then cover the states a learning policy's bounded residuals visit. Windows end every ``stride``
+steps from step H - 1 on; an episode that terminates keeps the windows ending at or before its
+terminal state (a diverged state is dropped). Risk labels are wanted for every posture a policy
+may reach, the overloaded ones above all, so collection does not stop at L5/S1 overload or at the
+COM leaving the support (:func:`collection_limits`); joint limits, falls, non-foot contact, lost
+support and divergence still end an episode, since what follows them is no working posture.
+
+Writes ``windows.npz``: ``X`` (n, N_FEATURES) float32, ``rule_risk`` (n,) smooth 1..15,
+``rule_u`` (n,) = (rule_risk - 1) / 14, ``rule_reba`` (n,) discrete, ``split`` (n,) "train"/"val"
+(the clip's split: validation windows come from clips never seen in training), ``clip_id``,
+``subject_id``, ``category``, ``episode`` (n,), ``terminated`` (n,) bool (the episode ended by a
+safety termination within the window), ``feature_names``, ``feature_blocks``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import logging
+import zlib
+from collections.abc import Mapping
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+from scipy.interpolate import CubicSpline
+from tqdm import tqdm
+
+from ergorl.risk.features import (
+    CONTROL_DT_S, FEATURE_BLOCKS, FEATURE_NAMES, EpisodeContext, FrameBlock, to_unit, window_features,
+)
+from ergorl.risk.posture import BodyIndex, read_state
+from ergorl.sim.executor import Executor
+from ergorl.sim.safety import PHYSICS_DIVERGENCE, SafetyLimits, static_support_frames
+from ergorl.sim.scenes import SceneSettings, sample_scene
+
+log = logging.getLogger(__name__)
+
+HINGE_QPOS, HINGE_QVEL = 7, 6
+NEVER = 1e12  # a threshold no episode reaches (SafetyLimits takes finite numbers only)
+
+
+@dataclass(frozen=True)
+class WindowSettings:
+    """Config section ``risk.windows`` (plus ``risk.window_frames``)."""
+
+    window_frames: int = 32
+    episodes_per_clip: int = 24
+    episode_steps: int = 48
+    stride: int = 8
+    residual_scale_rad: float = 0.25
+    residual_knot_s: float = 0.25
+    coupling: int = 0
+
+    def __post_init__(self) -> None:
+        if self.episode_steps < self.window_frames:
+            raise ValueError(f"risk.windows.episode_steps ({self.episode_steps}) must be >= risk.window_frames "
+                             f"({self.window_frames})")
+        for name in ("window_frames", "episodes_per_clip", "stride"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"risk.{name} must be >= 1, got {getattr(self, name)}")
+
+    @classmethod
+    def from_config(cls, risk_cfg: Mapping[str, Any]) -> "WindowSettings":
+        return cls(window_frames=int(risk_cfg["window_frames"]), coupling=int(risk_cfg["coupling"]),
+                   **{k: v for k, v in risk_cfg["windows"].items()})
+
+
+def collection_limits(limits: SafetyLimits) -> SafetyLimits:
+    """The safety limits used while collecting windows: no L5/S1 overload or COM-outside-support
+    termination (see the module docstring); the rest as configured."""
+    return dataclasses.replace(limits, lumbar_limit_n=NEVER, com_outside_grace_s=NEVER)
+
+
+def smooth_residuals(rng: np.random.Generator, steps: int, n_joints: int, scale_rad: float, knot_s: float) -> np.ndarray:
+    """(steps, n_joints) smooth random residuals, |r| <= 2 * scale_rad."""
+    if scale_rad <= 0:
+        return np.zeros((steps, n_joints))
+    knot_steps = max(1, int(round(knot_s / CONTROL_DT_S)))
+    knots_t = np.arange(0, steps + knot_steps, knot_steps)
+    amplitude = rng.uniform(0.0, 1.0) * scale_rad
+    knots = rng.normal(0.0, amplitude, size=(len(knots_t), n_joints))
+    values = CubicSpline(knots_t, knots, axis=0)(np.arange(steps))
+    return np.clip(values, -2 * scale_rad, 2 * scale_rad)
+
+
+def _episode_seed(seed: int, clip_id: str) -> np.random.SeedSequence:
+    return np.random.SeedSequence([seed, zlib.crc32(clip_id.encode()), 7])
+
+
+def rollout_frames(executor: Executor, reference: Mapping[str, np.ndarray], start: int, targets: np.ndarray,
+                   static: np.ndarray, index: BodyIndex) -> tuple[FrameBlock, str | None]:
+    """Run ``targets`` (steps, nu) from reference frame ``start``; per-step records until the
+    first termination (its state included unless it diverged) and the termination reason."""
+    executor.reset(reference["qpos"][start], reference["qvel"][start])
+    data, n_ref = executor.data, len(reference["qpos"])
+    rows: dict[str, list] = {k: [] for k in ("joint_angles", "joint_velocities", "xpos", "xmat", "feet_on_floor",
+                                             "compression_n", "flexion_moment_nm", "axial_force_n", "com_margin_m")}
+    reason = None
+    for k, target in enumerate(targets):
+        frame = min(start + k + 1, n_ref - 1)
+        info = executor.step(target, bool(static[frame]))
+        if info.termination == PHYSICS_DIVERGENCE:
+            reason = info.termination
+            break
+        reading = executor.monitor.reading
+        xpos, xmat = read_state(data, index)
+        rows["joint_angles"].append(data.qpos[HINGE_QPOS:].copy())
+        rows["joint_velocities"].append(data.qvel[HINGE_QVEL:].copy())
+        rows["xpos"].append(xpos)
+        rows["xmat"].append(xmat)
+        rows["feet_on_floor"].append(np.array(reading.feet_in_contact, dtype=bool))
+        rows["compression_n"].append(reading.lumbar.compression_n)
+        rows["flexion_moment_nm"].append(reading.lumbar.flexion_moment_nm)
+        rows["axial_force_n"].append(-float(reading.lumbar.force_local[2]))
+        rows["com_margin_m"].append(reading.com_margin_m)
+        if info.done:
+            reason = info.termination
+            break
+    if not rows["joint_angles"]:
+        empty = {k: np.zeros((0,)) for k in rows}
+        return FrameBlock(**empty), reason
+    return FrameBlock(**{k: np.asarray(v) for k, v in rows.items()}), reason
+
+
+def _clip_windows(args: tuple) -> list[dict]:
+    row, subject, model_xml, settings, scene_settings, limits, seed = args
+    reference = dict(np.load(row["path"]))
+    rng = np.random.default_rng(_episode_seed(seed, row["clip_id"]))
+    scene = sample_scene(row["category"], reference["qpos"], reference["key_positions"], rng, scene_settings)
+    executor = Executor(model_xml, scene=scene, limits=collection_limits(limits), record=False)
+    index = BodyIndex.of(executor.model)
+    static = reference.get("static_support")
+    if static is None:
+        static = static_support_frames(executor.model, reference["qpos"])
+    n_ref, nu = len(reference["qpos"]), executor.model.nu
+    steps = settings.episode_steps
+    out = []
+    for episode in range(settings.episodes_per_clip):
+        start = int(rng.integers(0, max(1, n_ref - steps - 1)))
+        executor.payload_kg = float(rng.uniform(*scene_settings.payload_kg))
+        frames = np.minimum(np.arange(start + 1, start + steps + 1), n_ref - 1)
+        residual = smooth_residuals(rng, steps, nu, settings.residual_scale_rad, settings.residual_knot_s)
+        targets = reference["qpos"][frames, HINGE_QPOS:] + residual
+        block, reason = rollout_frames(executor, reference, start, targets, static, index)
+        context = EpisodeContext(executor.payload_kg, scene.kind, subject)
+        for end in range(settings.window_frames - 1, len(block), settings.stride):
+            risk = window_features(block.window(end, settings.window_frames), context, settings.coupling)
+            out.append({"X": risk.features, "rule_risk": risk.rule_risk, "rule_reba": risk.rule_reba,
+                        "terminated": reason is not None and end == len(block) - 1, "episode": episode,
+                        "payload_kg": executor.payload_kg})
+    return out
+
+
+def build_windows(retarget_index: pd.DataFrame, subjects: pd.DataFrame, humanoid_dir: str | Path, out_path: str | Path,
+                  settings: WindowSettings, scene_settings: SceneSettings, limits: SafetyLimits, seed: int,
+                  threads: int = 1) -> dict:
+    """Collect the windows of every clip (a failing clip is logged and skipped) into ``out_path``;
+    returns a summary."""
+    subject_rows = subjects.set_index("subject_id").to_dict("index")
+    jobs = [(row, {**subject_rows[row["subject_id"]], "subject_id": row["subject_id"]},
+             str(Path(humanoid_dir) / f"{row['subject_id']}.xml"), settings, scene_settings, limits, seed)
+            for row in retarget_index.to_dict("records")]
+    records, meta, failed = [], [], []
+    with ProcessPoolExecutor(max_workers=max(1, threads)) as pool:
+        futures = [pool.submit(_clip_windows, job) for job in jobs]
+        for job, future in tqdm(zip(jobs, futures), total=len(jobs), desc="risk windows", unit="clip", mininterval=2.0):
+            row = job[0]
+            try:
+                windows = future.result()
+            except Exception as exc:  # one bad clip never kills the run
+                log.exception("risk windows of %s failed", row["clip_id"])
+                failed.append(f"{row['clip_id']}: {type(exc).__name__}: {exc}")
+                continue
+            records += windows
+            meta += [(row["clip_id"], row["subject_id"], row["category"], row["split"])] * len(windows)
+    if not records:
+        raise RuntimeError("no risk window could be collected; see the log")
+    clip_id, subject_id, category, split = (np.array(column) for column in zip(*meta))
+    rule_risk = np.array([r["rule_risk"] for r in records])
+    arrays = {
+        "X": np.stack([r["X"] for r in records]).astype(np.float32), "rule_risk": rule_risk, "rule_u": to_unit(rule_risk),
+        "rule_reba": np.array([r["rule_reba"] for r in records], dtype=np.int16),
+        "terminated": np.array([r["terminated"] for r in records]), "episode": np.array([r["episode"] for r in records]),
+        "payload_kg": np.array([r["payload_kg"] for r in records]), "clip_id": clip_id, "subject_id": subject_id,
+        "category": category, "split": split, "feature_names": np.array(FEATURE_NAMES),
+        "feature_blocks": np.array(json.dumps({k: [v.start, v.stop] for k, v in FEATURE_BLOCKS.items()})),
+    }
+    if not np.isfinite(arrays["X"]).all():
+        raise RuntimeError("non-finite risk features; this is a bug")
+    out_path = Path(out_path)
+    out_path.parent.mkdir(parents=True, exist_ok=True)
+    np.savez_compressed(out_path, **arrays)
+    summary = {"windows": len(rule_risk), "train": int((split == "train").sum()), "val": int((split == "val").sum()),
+               "clips": int(len(set(clip_id))), "clips_failed": failed,
+               "rule_risk": {"mean": float(rule_risk.mean()), "p05": float(np.percentile(rule_risk, 5)),
+                             "p95": float(np.percentile(rule_risk, 95)), "max": float(rule_risk.max())},
+               "rule_u_at_least_0.8": float((to_unit(rule_risk) >= 0.8).mean()),
+               "terminated_windows": float(arrays["terminated"].mean())}
+    log.info("risk windows: %d (train %d, val %d), rule risk mean %.2f, p95 %.2f", summary["windows"],
+             summary["train"], summary["val"], summary["rule_risk"]["mean"], summary["rule_risk"]["p95"])
+    return summary

@@ -1,0 +1,147 @@
+"""REBA cues from humanoid states, window features and the rule-based risk target."""
+
+from __future__ import annotations
+
+import math
+
+import mujoco
+import numpy as np
+import pytest
+
+from ergorl.risk import features as F
+from ergorl.risk.posture import CUE_INDEX, BodyIndex, posture_cues, read_state
+from ergorl.sim import humanoid as H
+
+
+@pytest.fixture(scope="module")
+def model() -> mujoco.MjModel:
+    return H.build_humanoid(H.synthetic_subject(1.75, 75.0, "male")).compile()
+
+
+def pose(model: mujoco.MjModel, hinges_deg: dict[str, float] | None = None, root_pitch_deg: float = 0.0,
+         root_yaw_deg: float = 0.0) -> np.ndarray:
+    qpos = H.stand_qpos(model)
+    for name, value in (hinges_deg or {}).items():
+        qpos[7 + H.JOINT_NAMES.index(name)] = math.radians(value)
+    pitch, yaw = math.radians(root_pitch_deg) / 2, math.radians(root_yaw_deg) / 2
+    q_yaw = np.array([math.cos(yaw), 0.0, 0.0, math.sin(yaw)])
+    q_pitch = np.array([math.cos(pitch), 0.0, math.sin(pitch), 0.0])
+    out = np.empty(4)
+    mujoco.mju_mulQuat(out, q_yaw, q_pitch)
+    qpos[3:7] = out
+    return qpos
+
+
+def cues_of(model: mujoco.MjModel, qpos: np.ndarray, feet=(True, True)) -> dict[str, float]:
+    data = mujoco.MjData(model)
+    data.qpos[:] = qpos
+    mujoco.mj_kinematics(model, data)
+    xpos, xmat = read_state(data, BodyIndex.of(model))
+    values = posture_cues(xpos[None], xmat[None], np.array([feet]))[0]
+    return {name: float(values[i]) for name, i in CUE_INDEX.items()}
+
+
+def test_standing_is_neutral(model):
+    c = cues_of(model, pose(model))
+    for name, value in c.items():
+        assert value == pytest.approx(1.0 if name == "bilateral_support" else 0.0, abs=1e-6), name
+
+
+def test_trunk_is_a_global_inclination_independent_of_heading(model):
+    """A 30 deg forward pitch of the whole body reads as 30 deg trunk flexion, whatever the yaw;
+    abdomen flexion adds to it (the hip-neck line turns by part of the abdomen angle)."""
+    for yaw in (0.0, 90.0, -135.0):
+        c = cues_of(model, pose(model, root_pitch_deg=30.0, root_yaw_deg=yaw))
+        assert c["trunk_flexion"] == pytest.approx(30.0, abs=0.1) and c["trunk_side_bend"] == pytest.approx(0.0, abs=0.1)
+        assert c["neck_flexion"] == pytest.approx(0.0, abs=1e-6)  # head moves with the trunk
+    extension = cues_of(model, pose(model, root_pitch_deg=-25.0))
+    assert extension["trunk_flexion"] == pytest.approx(-25.0, abs=0.1)
+    bent = cues_of(model, pose(model, {"abdomen_y": 40.0}, root_pitch_deg=30.0))
+    assert 30.0 + 10.0 < bent["trunk_flexion"] < 30.0 + 40.0
+
+
+def test_side_bend_and_twist(model):
+    c = cues_of(model, pose(model, {"abdomen_x": 20.0}))
+    assert c["trunk_side_bend"] > 5.0 and c["trunk_flexion"] == pytest.approx(0.0, abs=0.5)
+    c = cues_of(model, pose(model, {"abdomen_z": 25.0}))
+    assert c["trunk_twist"] == pytest.approx(25.0, abs=0.5)
+
+
+def test_neck_arms_and_knees(model):
+    c = cues_of(model, pose(model, {"neck_y": 30.0, "neck_z": 15.0, "right_shoulder_y": -90.0, "right_elbow": -90.0,
+                                    "left_shoulder_x": 60.0, "right_knee": 70.0, "left_knee": 20.0}))
+    assert c["neck_flexion"] == pytest.approx(30.0, abs=0.5) and c["neck_twist"] == pytest.approx(15.0, abs=0.5)
+    assert c["right_upper_arm_flexion"] == pytest.approx(90.0, abs=0.5)  # arm forward, horizontal
+    assert c["right_elbow_flexion"] == pytest.approx(90.0, abs=0.5)
+    assert c["left_upper_arm_abduction"] == pytest.approx(60.0, abs=0.5)  # raised sideways
+    assert c["knee_flexion"] == pytest.approx(70.0, abs=0.5)  # the more flexed knee
+    behind = cues_of(model, pose(model, {"right_shoulder_y": 40.0}))
+    assert behind["right_upper_arm_flexion"] == pytest.approx(-40.0, abs=0.5)  # extension
+    assert cues_of(model, pose(model), feet=(True, False))["bilateral_support"] == 0.0
+
+
+def block_of(model: mujoco.MjModel, poses: list[np.ndarray], compression_n: float = 500.0) -> F.FrameBlock:
+    data = mujoco.MjData(model)
+    index = BodyIndex.of(model)
+    xs, rs = [], []
+    for q in poses:
+        data.qpos[:] = q
+        mujoco.mj_kinematics(model, data)
+        x, r = read_state(data, index)
+        xs.append(x)
+        rs.append(r)
+    n = len(poses)
+    qs = np.stack(poses)
+    return F.FrameBlock(joint_angles=qs[:, 7:], joint_velocities=np.gradient(qs[:, 7:], axis=0) * 30, xpos=np.stack(xs),
+                        xmat=np.stack(rs), feet_on_floor=np.ones((n, 2), bool), compression_n=np.full(n, compression_n),
+                        flexion_moment_nm=np.full(n, 20.0), axial_force_n=np.full(n, 400.0), com_margin_m=np.full(n, 0.05))
+
+
+SUBJECT = {"stature_m": 1.75, "mass_kg": 75.0, "bmi": 24.5, "strength_index": 1.0, "rom_trunk_flexion_deg": 80.0,
+           "rom_shoulder_flexion_deg": 180.0, "rom_knee_flexion_deg": 135.0, "gender": "male"}
+
+
+def test_window_features_layout_and_rule_target(model):
+    standing = block_of(model, [pose(model)] * 32)
+    context = F.EpisodeContext(payload_kg=0.0, scene_kind="target_region", subject=SUBJECT)
+    risk = F.window_features(standing, context)
+    assert risk.features.shape == (F.N_FEATURES,) and len(F.FEATURE_NAMES) == F.N_FEATURES
+    assert np.isfinite(risk.features).all()
+    blocks = F.FEATURE_BLOCKS
+    assert blocks["skeleton"].stop - blocks["skeleton"].start == 4 * 28 and blocks["subject"].stop == F.N_FEATURES
+    named = dict(zip(F.FEATURE_NAMES, risk.features))
+    assert named["scene_target_region"] == 1.0 and named["stature_m"] == 1.75 and named["sex_code"] == 1.0
+    # standing with straight arms: trunk 1, neck 1, legs 1 -> A 1; arm 1, lower arm 2 (elbow 0), wrist 1 -> B 1: REBA 1
+    assert risk.rule_reba == 1 and risk.rule_risk == pytest.approx(1.0, abs=0.05)
+
+
+def test_rule_risk_rises_with_stoop_payload_and_lumbar_load(model):
+    context = F.EpisodeContext(payload_kg=12.0, scene_kind="target_region", subject=SUBJECT)
+    stoop = [pose(model, {"abdomen_y": 45.0, "right_knee": 40.0, "left_knee": 40.0}, root_pitch_deg=40.0)] * 32
+    light = F.window_features(block_of(model, stoop, 2000.0), context)
+    heavy = F.window_features(block_of(model, stoop, 7000.0), context)
+    standing = F.window_features(block_of(model, [pose(model)] * 32), context)
+    assert standing.rule_risk < light.rule_risk
+    assert heavy.rule_risk == pytest.approx(min(light.rule_risk + 2.0, 15.0), abs=0.01)  # both lumbar points
+    assert F.lumbar_points(np.array([0.0, 3400.0, 5000.0, 9000.0])) == pytest.approx([0.0, 0.5, 1.0, 2.0], abs=1e-3)
+
+
+def test_activity_counts_a_rapid_large_trunk_change(model):
+    context = F.EpisodeContext(payload_kg=0.0, scene_kind="low_clearance", subject=SUBJECT)
+    still = F.window_features(block_of(model, [pose(model, root_pitch_deg=40.0)] * 32), context)
+    moving = [pose(model, root_pitch_deg=p) for p in np.linspace(0.0, 40.0, 32)]
+    rapid = F.window_features(block_of(model, moving), context)
+    named_still, named_rapid = dict(zip(F.FEATURE_NAMES, still.features)), dict(zip(F.FEATURE_NAMES, rapid.features))
+    assert named_still["activity"] == 0.0 and named_rapid["activity"] == 1.0
+    assert rapid.rule_reba == still.rule_reba + 1
+
+
+def test_unknown_scene_kind_is_refused(model):
+    with pytest.raises(ValueError, match="scene kind"):
+        F.window_features(block_of(model, [pose(model)] * 4), F.EpisodeContext(0.0, "kitchen", SUBJECT))
+
+
+def test_unit_scale_round_trip():
+    risk = np.array([1.0, 8.0, 12.2, 15.0])
+    assert F.to_unit(risk) == pytest.approx([0.0, 0.5, 0.8, 1.0])
+    assert F.to_reba(F.to_unit(risk)) == pytest.approx(risk)
