@@ -4,7 +4,8 @@ On the validation windows (clips never seen in training):
 
 * student vs teacher: R^2 of mu and MAE of rho, against the teacher's statistics from
   ``eval_samples`` samples per window (its tail probability itself, not an 8-sample estimate),
-  and against the S = 8 distillation targets;
+  and against the S = 8 distillation targets; MAE of rho where the teacher's rho is positive and
+  the correlation of the two rho (a mostly-zero rho makes the plain MAE small);
 * teacher: R^2 of mu against the rule-based intensity, mean per-window sample standard deviation,
   how rho varies across windows, mean risk on the 1..15 scale;
 * calibration: monotone on a dense grid, range within [0, 1];
@@ -87,6 +88,8 @@ def evaluate_risk(teacher_path: str | Path, calibration_path: str | Path, studen
             "r2_mu": r2_score(mu_hat, mu), "mae_rho": float(np.abs(rho_hat - rho).mean()),
             "r2_mu_vs_s8_targets": r2_score(mu_hat, target_mu[val]),
             "mae_rho_vs_s8_targets": float(np.abs(rho_hat - target_rho[val]).mean()),
+            "mae_rho_where_teacher_rho_positive": float(np.abs(rho_hat - rho)[rho > 0].mean()) if (rho > 0).any() else None,
+            "corr_rho": float(np.corrcoef(rho_hat, rho)[0, 1]) if rho.std() > 0 else None,
         },
         "teacher": {
             "r2_mu_vs_rule": r2_score(mu, rule_u), "mean_sample_std": float(u.std(1).mean()),
