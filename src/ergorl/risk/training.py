@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import json
 import logging
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -80,6 +81,33 @@ def _cosine_schedule(optimizer: torch.optim.Optimizer, total_steps: int) -> torc
     return torch.optim.lr_scheduler.LambdaLR(optimizer, lambda step: 0.5 * (1 + np.cos(np.pi * min(step, total_steps) / total_steps)))
 
 
+def _fit(parameters: Iterable[torch.nn.Parameter], n: int, epochs: int, batch_size: int, lr: float,
+         weight_decay: float, generator: torch.Generator, desc: str,
+         epoch_loss: Callable[[], Callable[[torch.Tensor], torch.Tensor]]) -> list[float]:
+    """AdamW with cosine decay over shuffled minibatches of ``n`` rows; ``epoch_loss()`` is
+    called once per epoch (after the shuffle) and returns the loss of a batch of row indices.
+    Returns the mean loss per epoch."""
+    parameters = list(parameters)
+    optimizer = torch.optim.AdamW(parameters, lr=lr, weight_decay=weight_decay)
+    batches = max(1, int(np.ceil(n / batch_size)))
+    scheduler = _cosine_schedule(optimizer, epochs * batches)
+    history = []
+    for _ in tqdm(range(epochs), desc=desc, unit="epoch", mininterval=5.0):
+        order = torch.randperm(n, generator=generator)
+        batch_loss = epoch_loss()
+        total = 0.0
+        for b in range(batches):
+            idx = order[b * batch_size:(b + 1) * batch_size]
+            loss = batch_loss(idx)
+            optimizer.zero_grad()
+            loss.backward()
+            optimizer.step()
+            scheduler.step()
+            total += float(loss.detach()) * len(idx)
+        history.append(total / n)
+    return history
+
+
 def train_teacher(windows_path: str | Path, out_path: str | Path, config: dict[str, Any], seed: int,
                   tail_threshold: float) -> dict:
     """Train the diffusion teacher; writes ``out_path`` and returns the loss history."""
@@ -94,24 +122,14 @@ def train_teacher(windows_path: str | Path, out_path: str | Path, config: dict[s
     net = teacher.denoiser.train()
     generator = torch.Generator().manual_seed(seed)
     xt, yt = features(x), torch.from_numpy(y)[:, None]
-    optimizer = torch.optim.AdamW(net.parameters(), lr=train.lr, weight_decay=train.weight_decay)
-    batches = max(1, int(np.ceil(len(xt) / train.batch_size)))
-    scheduler = _cosine_schedule(optimizer, train.epochs * batches)
-    history = []
-    for _ in tqdm(range(train.epochs), desc="teacher", unit="epoch", mininterval=5.0):
-        order = torch.randperm(len(xt), generator=generator)
+
+    def epoch_loss() -> Callable[[torch.Tensor], torch.Tensor]:
         noisy = yt + train.label_noise_reba * torch.randn(yt.shape, generator=generator)  # rater noise, fresh per epoch
         target = (noisy - y_mean) / y_std
-        total = 0.0
-        for b in range(batches):
-            idx = order[b * train.batch_size:(b + 1) * train.batch_size]
-            loss = teacher.loss(xt[idx], target[idx], generator)
-            optimizer.zero_grad()
-            loss.backward()
-            optimizer.step()
-            scheduler.step()
-            total += float(loss.detach()) * len(idx)
-        history.append(total / len(xt))
+        return lambda idx: teacher.loss(xt[idx], target[idx], generator)
+
+    history = _fit(net.parameters(), len(xt), train.epochs, train.batch_size, train.lr, train.weight_decay,
+                   generator, "teacher", epoch_loss)
     teacher.denoiser.eval()
     Path(out_path).parent.mkdir(parents=True, exist_ok=True)
     teacher.save(out_path)
@@ -165,22 +183,9 @@ def distill_student(teacher_path: str | Path, calibration_path: str | Path, wind
     xt = features(x)
     yt = torch.from_numpy(np.stack([mu[mask], rho[mask]], axis=1).astype(np.float32))
     generator = torch.Generator().manual_seed(seed + 4)
-    optimizer = torch.optim.AdamW(net.parameters(), lr=settings.lr, weight_decay=settings.weight_decay)
-    batches = max(1, int(np.ceil(len(xt) / settings.batch_size)))
-    scheduler = _cosine_schedule(optimizer, settings.epochs * batches)
-    history = []
-    for _ in tqdm(range(settings.epochs), desc="student", unit="epoch", mininterval=5.0):
-        order = torch.randperm(len(xt), generator=generator)
-        total = 0.0
-        for b in range(batches):
-            idx = order[b * settings.batch_size:(b + 1) * settings.batch_size]
-            loss = torch.mean((net(xt[idx]) - yt[idx]) ** 2)
-            optimizer.zero_grad()
-            loss.backward()
-            optimizer.step()
-            scheduler.step()
-            total += float(loss.detach()) * len(idx)
-        history.append(total / len(xt))
+    history = _fit(net.parameters(), len(xt), settings.epochs, settings.batch_size, settings.lr,
+                   settings.weight_decay, generator, "student",
+                   lambda: lambda idx: torch.mean((net(xt[idx]) - yt[idx]) ** 2))
     student = RiskStudent(net, features, settings.hidden, settings.layers)
     student.save(out_path)
     log.info("student: %d training windows, final MSE %.5f", len(xt), history[-1])
