@@ -97,6 +97,7 @@ risk:                        # rule-based risk, diffusion teacher, calibration, 
     lr: 0.001
     weight_decay: 0.0001
     target_samples: 8        # S: samples per window for the distillation targets (mu, rho)
+    calibration: quantile    # quantile (raw samples onto noisy labels: keeps the spread) | isotonic
     calibration_knots: 64
   student:                   # MLP (mu_hat, rho_hat), MSE on the teacher's targets
     hidden: 64

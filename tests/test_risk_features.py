@@ -145,3 +145,31 @@ def test_unit_scale_round_trip():
     risk = np.array([1.0, 8.0, 12.2, 15.0])
     assert F.to_unit(risk) == pytest.approx([0.0, 0.5, 0.8, 1.0])
     assert F.to_reba(F.to_unit(risk)) == pytest.approx(risk)
+
+
+def test_arm_overhead_tilted_back_is_flexion_not_extension(model):
+    """Raised forward through vertical to 10 deg behind it: 170 deg of flexion (REBA 4), not extension."""
+    c = cues_of(model, pose(model, {"right_shoulder_y": -170.0}))
+    assert c["right_upper_arm_flexion"] == pytest.approx(170.0, abs=0.5)
+
+
+def test_trunk_flexion_beyond_90_deg_keeps_its_sign(model):
+    """The heading comes from the pelvis's lateral axis, which stays horizontal at any pitch."""
+    c = cues_of(model, pose(model, root_pitch_deg=100.0))
+    assert c["trunk_flexion"] == pytest.approx(100.0, abs=0.5)
+
+
+def test_walking_counts_as_bilateral_support(model):
+    context = F.EpisodeContext(payload_kg=0.0, scene_kind="corridor_corner", subject=SUBJECT)
+    # trunk 30 deg (3), arm forward 60 deg (3) with a straight elbow (2): A[3,1,legs], B = 4;
+    # legs 1 (walking) -> A 2 -> C[2,4] = 3; legs 2 (one leg) -> A 4 -> C[4,4] = 4
+    block = block_of(model, [pose(model, {"right_shoulder_y": -60.0}, root_pitch_deg=30.0)] * 32)
+    feet = np.ones((32, 2), bool)
+    feet[:16, 0] = False  # right foot swings, then left
+    feet[16:, 1] = False
+    walking = F.FrameBlock(**{**block.arrays(), "feet_on_floor": feet})
+    one_leg = F.FrameBlock(**{**block.arrays(), "feet_on_floor": np.tile([True, False], (32, 1))})
+    names = list(F.FEATURE_NAMES)
+    assert F.window_features(walking, context).features[names.index("bilateral_support_last")] == 1.0
+    assert F.window_features(one_leg, context).features[names.index("bilateral_support_last")] == 0.0
+    assert F.window_features(walking, context).rule_reba == 3 and F.window_features(one_leg, context).rule_reba == 4

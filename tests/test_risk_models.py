@@ -75,7 +75,7 @@ def test_calibration_recovers_a_known_monotone_map():
     rng = np.random.default_rng(0)
     raw = rng.uniform(0, 10, 5000)
     target = 1 / (1 + np.exp(-(raw - 5))) + rng.normal(0, 0.02, raw.size)
-    cal = Calibration.fit(raw, np.clip(target, 0, 1))
+    cal = Calibration.fit(raw, np.clip(target, 0, 1), method="isotonic")
     grid = np.linspace(0.5, 9.5, 50)
     assert cal(grid) == pytest.approx(1 / (1 + np.exp(-(grid - 5))), abs=0.03)
 
@@ -142,3 +142,22 @@ def test_bad_files_and_inputs_get_clear_errors(trained, tmp_path):
         load_student(d / "student.pt").predict(np.zeros((3, 4)))
     with pytest.raises(FileNotFoundError, match="risk_windows"):
         train_teacher(tmp_path / "none.npz", tmp_path / "t.pt", TEACHER, 0, 0.8)
+
+
+def test_quantile_calibration_keeps_the_tail_isotonic_shrinks_it():
+    """An ideal teacher samples rule + N(0, 1): quantile mapping onto the noisy labels keeps the
+    fraction of samples beyond u = 0.8 (the true tail); E[u | raw] (isotonic) pulls it in."""
+    rng = np.random.default_rng(0)
+    rule = rng.uniform(3, 12, 4000)
+    raw = rule[:, None] + rng.normal(0, 1, (4000, 8))
+    noisy = rule[:, None] + rng.normal(0, 1, (4000, 8))
+    true_tail = float((to_unit(noisy) >= 0.8).mean())
+    quantile = Calibration.fit(raw, to_unit(noisy), method="quantile")
+    isotonic = Calibration.fit(raw, np.repeat(to_unit(rule)[:, None], 8, axis=1), method="isotonic")
+    assert float((quantile(raw) >= 0.8).mean()) == pytest.approx(true_tail, abs=0.01)
+    assert float((isotonic(raw) >= 0.8).mean()) < 0.7 * true_tail
+    assert quantile.method == "quantile" and isotonic.method == "isotonic"
+    with pytest.raises(ValueError, match="method"):
+        Calibration.fit(raw, to_unit(noisy), method="platt")
+    with pytest.raises(ValueError, match="all equal"):
+        Calibration.fit(np.ones(10), np.linspace(0, 1, 10))

@@ -108,3 +108,11 @@ def test_settings_are_checked():
     cfg = {"window_frames": 32, "coupling": 1, "windows": {"episodes_per_clip": 2, "episode_steps": 40, "stride": 8,
                                                            "residual_scale_rad": 0.2, "residual_knot_s": 0.3}}
     assert WindowSettings.from_config(cfg) == WindowSettings(32, 2, 40, 8, 0.2, 0.3, 1)
+
+
+def test_window_ends_follow_the_stride():
+    from ergorl.risk.windows import window_ends
+
+    assert window_ends(48, 32, 8) == [31, 39, 47]
+    assert window_ends(45, 32, 8) == [31, 39]
+    assert window_ends(20, 32, 8) == []

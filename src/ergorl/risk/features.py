@@ -16,12 +16,17 @@ episode, as a :class:`FrameBlock`. :func:`window_features` turns it, with the ep
 ``subject``   stature, mass, BMI, strength index, trunk/shoulder/knee flexion ROM, sex code.
 
 The rule-based risk of a window (:func:`rule_risk`, REBA-like 1..15 scale) is the smooth REBA of
-its last frame (both arms scored, the worse Group B carried) plus one point above the NIOSH
+its last frame (both arms scored, the worse Group B carried; legs bilateral when both soles are
+down or when each foot touched down within the window, i.e. walking) plus one point above the NIOSH
 action limit (3400 N) and one more above the maximum permissible limit (6400 N) of L5/S1
 compression (smooth steps 200 N wide), clipped to 1..15. Its activity score is one point for a
 rapid, large-range posture change: trunk flexion spanning more than 30 deg within the window.
 (The other two REBA activity criteria, postures held > 1 min and > 4 repetitions per minute,
 need more than a one-second window.) ``u = (risk - 1) / 14`` is the normalised intensity.
+The target is a fixed function of two features (``reba_smooth_last`` and
+``compression_kn_last``): the rule-based indicators are teacher inputs by design (the paper's
+teacher fuses REBA cues and L5/S1 proxies), so the teacher's mean tracking the target measures
+the fit of the diffusion model, and the label noise is what it must learn beyond that.
 """
 
 from __future__ import annotations
@@ -174,6 +179,9 @@ class WindowRisk:
 def window_features(block: FrameBlock, context: EpisodeContext, coupling: int = 0) -> WindowRisk:
     """Features and rule targets of one window (all frames of ``block``)."""
     cues = posture_cues(block.xpos, block.xmat, block.feet_on_floor)
+    walking = bool(np.asarray(block.feet_on_floor, dtype=bool).any(axis=0).all())  # each foot down at some point
+    if walking:  # REBA: walking counts as bilateral weight bearing
+        cues[:, CUE_INDEX["bilateral_support"]] = 1.0
     activity = activity_score(cues)
     smooth = smooth_reba_of_cues(cues, context.payload_kg, activity, coupling)
     discrete = discrete_reba_of_cues(cues[-1], context.payload_kg, int(activity), coupling)

@@ -5,8 +5,9 @@ the REBA-like 1..15 scale (standardised), given the window features. Its denoise
 ``eps(y_t, t, x)`` is an MLP on ``[y_t, sinusoidal(t), encoder(x)]``; sampling runs the
 ancestral DDPM chain (all ``diffusion_steps``, cosine noise schedule) or DDIM with fewer steps.
 Raw samples are mapped to the normalised intensity u in [0, 1] by :class:`Calibration`, a
-monotone map fitted on the teacher's training set (isotonic regression of the rule-based
-intensity on raw samples, read through a PCHIP interpolant so it is smooth and stays monotone).
+monotone map fitted on the teacher's training set and read through a PCHIP interpolant, so it is
+smooth and stays monotone: by default quantile mapping of the raw samples onto the noisy rule
+labels, optionally isotonic regression of the rule intensity on raw samples (:meth:`Calibration.fit`).
 ``sample(x, n)`` returns calibrated samples (batch, n); ``stats(x, n)`` their mean ``mu`` and the
 tail probability ``rho = P(u >= tail_threshold)`` (the fraction of samples at or above it).
 
@@ -35,7 +36,7 @@ from torch import nn
 from ergorl.risk.features import to_reba, to_unit
 
 TAIL_THRESHOLD = 0.8
-Y0_CLIP = 6.0  # DDIM clips its clean-target estimate to +-6 SD of the standardised risk (1/sqrt(a_bar) amplifies eps errors)
+Y0_CLIP = 6.0  # samplers clip the clean-target estimate to +-6 SD of the standardised risk (1/sqrt(a_bar) amplifies eps errors)
 
 
 # ================================================================================ networks
@@ -113,6 +114,7 @@ class Calibration:
     raw_knots: tuple[float, ...]
     u_knots: tuple[float, ...]
     fitted_on: int = 0  # number of (raw sample, target) pairs
+    method: str = "quantile"
 
     def __post_init__(self) -> None:
         raw, u = np.asarray(self.raw_knots), np.asarray(self.u_knots)
@@ -125,15 +127,33 @@ class Calibration:
         return np.clip(PchipInterpolator(raw_knots, np.asarray(self.u_knots))(x), 0.0, 1.0)
 
     @classmethod
-    def fit(cls, raw: np.ndarray, target_u: np.ndarray, n_knots: int = 64) -> "Calibration":
-        """Isotonic regression of ``target_u`` on ``raw`` (increasing, in [0, 1]), read at
-        ``n_knots`` quantiles of ``raw``."""
-        from sklearn.isotonic import IsotonicRegression
+    def fit(cls, raw: np.ndarray, target_u: np.ndarray, n_knots: int = 64, method: str = "quantile") -> "Calibration":
+        """A monotone map from ``raw`` samples to targets in [0, 1], read at ``n_knots``
+        quantiles of ``raw``.
 
-        raw, target_u = np.asarray(raw, dtype=float).ravel(), np.asarray(target_u, dtype=float).ravel()
-        iso = IsotonicRegression(y_min=0.0, y_max=1.0, increasing=True, out_of_bounds="clip").fit(raw, target_u)
-        knots = np.unique(np.quantile(raw, np.linspace(0.0, 1.0, n_knots)))
-        return cls(tuple(knots.tolist()), tuple(np.maximum.accumulate(iso.predict(knots)).tolist()), len(raw))
+        ``"quantile"``: quantile mapping, the raw samples' distribution onto the targets'
+        (``target_u`` then holds noisy labels: rule risk plus rater noise, i.e. what the teacher
+        was trained to sample); it keeps the teacher's spread, so tail probabilities are not
+        shrunk. ``"isotonic"``: isotonic regression of ``target_u`` on ``raw``, i.e. E[target | raw]
+        (with clean targets); it pulls samples towards the window's mean and so lowers rho.
+        """
+        raw, target_u = np.asarray(raw, dtype=float).ravel(), np.clip(np.asarray(target_u, dtype=float).ravel(), 0, 1)
+        if raw.size < 2 or np.ptp(raw) <= 0:
+            raise ValueError("cannot calibrate: the teacher's raw samples are all equal (did training fail?)")
+        levels = np.linspace(0.0, 1.0, n_knots)
+        knots = np.quantile(raw, levels)
+        if method == "quantile":
+            values = np.quantile(target_u, levels)
+        elif method == "isotonic":
+            from sklearn.isotonic import IsotonicRegression
+
+            iso = IsotonicRegression(y_min=0.0, y_max=1.0, increasing=True, out_of_bounds="clip").fit(raw, target_u)
+            values = iso.predict(knots)
+        else:
+            raise ValueError(f"calibration method must be 'quantile' or 'isotonic', got {method!r}")
+        knots, first = np.unique(knots, return_index=True)  # strictly increasing raw knots
+        values = np.maximum.accumulate(np.asarray(values)[first])
+        return cls(tuple(knots.tolist()), tuple(values.tolist()), len(raw), method)
 
     def save(self, path: str | Path) -> None:
         Path(path).write_text(json.dumps(asdict(self), indent=2))
@@ -141,7 +161,8 @@ class Calibration:
     @classmethod
     def load(cls, path: str | Path) -> "Calibration":
         data = json.loads(Path(path).read_text())
-        return cls(tuple(data["raw_knots"]), tuple(data["u_knots"]), int(data.get("fitted_on", 0)))
+        return cls(tuple(data["raw_knots"]), tuple(data["u_knots"]), int(data.get("fitted_on", 0)),
+                   str(data.get("method", "quantile")))
 
 
 # ================================================================================= teacher
@@ -190,17 +211,19 @@ class RiskTeacher:
         cond = self.denoiser.encode(xt).repeat_interleave(n_samples, dim=0)
         y = torch.randn(batch * n_samples, 1, generator=generator)
         steps = self.config.diffusion_steps
-        if self.config.sampler == "ddpm":
+        if self.config.sampler == "ddpm":  # ancestral steps through the posterior q(y_{t-1} | y_t, y0_hat)
             for t in range(steps - 1, -1, -1):
                 tt = torch.full((len(y),), t, dtype=torch.long)
                 eps = self.denoiser(y, tt, cond)
                 a_bar, beta = self.alpha_bar[t], self.betas[t]
-                mean = (y - beta / torch.sqrt(1 - a_bar) * eps) / torch.sqrt(1 - beta)
-                if t > 0:
-                    var = beta * (1 - self.alpha_bar[t - 1]) / (1 - a_bar)
-                    y = mean + torch.sqrt(var) * torch.randn(y.shape, generator=generator)
-                else:
-                    y = mean
+                y0 = ((y - torch.sqrt(1 - a_bar) * eps) / torch.sqrt(a_bar)).clamp(-Y0_CLIP, Y0_CLIP)
+                if t == 0:
+                    y = y0
+                    break
+                a_prev = self.alpha_bar[t - 1]
+                mean = (torch.sqrt(a_prev) * beta * y0 + torch.sqrt(1 - beta) * (1 - a_prev) * y) / (1 - a_bar)
+                var = beta * (1 - a_prev) / (1 - a_bar)
+                y = mean + torch.sqrt(var) * torch.randn(y.shape, generator=generator)
         else:  # deterministic DDIM (eta = 0) on an evenly spaced sub-sequence
             ts = np.linspace(steps - 1, 0, self.config.ddim_steps).round().astype(int)
             for i, t in enumerate(ts):

@@ -5,18 +5,19 @@ pelvis, torso and head orientations. From them (:func:`posture_cues`):
 
 * **Trunk** (global inclination, not a joint angle): the line from the hip-joint centre (pelvis
   origin) to the neck joint (head origin), against the world vertical, in the pelvis heading
-  frame (forward = the pelvis x axis projected on the floor). Flexion = its sagittal angle
+  frame (left = the pelvis's lateral axis projected on the floor, forward = left x up). Flexion = its sagittal angle
   (forward +), side bend = its lateral inclination; twist = the angle between the shoulder line
   and the hip line, both projected on the plane normal to the trunk line.
 * **Neck**: the head frame relative to the torso frame (flexion = pitch of the head axis, forward
   +; side bend = its lateral inclination; twist = the twist part of a swing-twist decomposition
   about the head axis).
 * **Legs**: knee flexion = the larger thigh-shank angle of the two legs; bilateral support =
-  both soles on the floor.
-* **Arms** (both, REBA carries the worse Group B forward): upper-arm elevation from the trunk's
-  downward axis in the torso frame (negative when the arm points behind the trunk, i.e.
-  extension), abduction = its lateral inclination out of the torso's sagittal plane, elbow
-  flexion = the upper-arm/forearm angle.
+  both soles on the floor (``ergorl.risk.features`` also counts walking as bilateral, as REBA does).
+* **Arms** (both, REBA carries the worse Group B forward): upper-arm flexion = elevation from the
+  trunk's downward axis in the torso frame, in whatever plane (negative, i.e. extension, when the
+  arm points below and behind the shoulder), abduction = its lateral inclination out of the
+  torso's sagittal plane (so an arm raised sideways to 90 deg scores as 90 deg elevation, +1
+  abducted), elbow flexion = the upper-arm/forearm angle.
 * The humanoid has **no wrists and no shoulder girdle**: wrist flexion and deviation are neutral
   (0), shoulders never count as raised, and arms are never supported.
 """
@@ -81,13 +82,14 @@ def posture_cues(xpos: np.ndarray, xmat: np.ndarray, feet_on_floor: np.ndarray) 
     out = np.empty((n, len(CUE_NAMES)))
     pelvis_rot, torso_rot, head_rot = xmat[:, _R["pelvis"]], xmat[:, _R["torso"]], xmat[:, _R["head"]]
 
-    # trunk: hip centre -> neck, in the pelvis heading frame
+    # trunk: hip centre -> neck, in the pelvis heading frame (from the pelvis's lateral axis, which
+    # stays horizontal however far the pelvis pitches)
     trunk = xpos[:, _B["head"]] - xpos[:, _B["pelvis"]]
-    forward = pelvis_rot[:, :, 0].copy()
-    forward[:, 2] = 0.0
-    forward = _unit(forward)
-    up = np.broadcast_to(np.array([0.0, 0.0, 1.0]), forward.shape)
-    left = np.cross(up, forward)
+    left = pelvis_rot[:, :, 1].copy()
+    left[:, 2] = 0.0
+    left = _unit(left)
+    up = np.broadcast_to(np.array([0.0, 0.0, 1.0]), left.shape)
+    forward = np.cross(left, up)
     t = _unit(trunk)
     out[:, CUE_INDEX["trunk_flexion"]] = np.degrees(np.arctan2(np.sum(t * forward, -1), t[:, 2]))
     out[:, CUE_INDEX["trunk_side_bend"]] = np.degrees(np.arcsin(np.clip(np.abs(np.sum(t * left, -1)), 0.0, 1.0)))
@@ -117,7 +119,9 @@ def posture_cues(xpos: np.ndarray, xmat: np.ndarray, feet_on_floor: np.ndarray) 
         fore = xpos[:, _B[f"{side}_hand"]] - xpos[:, _B[f"{side}_lower_arm"]]
         u = _unit(_in_frame(torso_rot, upper))
         elevation = np.degrees(np.arccos(np.clip(-u[:, 2], -1.0, 1.0)))
-        behind = u[:, 0] < -0.5 * np.abs(u[:, 1])  # pointing backwards more than sideways: extension
+        # extension: below the shoulder and pointing backwards more than sideways (an arm overhead
+        # and tilted back is still flexed beyond 90 deg)
+        behind = (u[:, 0] < -0.5 * np.abs(u[:, 1])) & (u[:, 2] < 0.0)
         out[:, CUE_INDEX[f"{side}_upper_arm_flexion"]] = np.where(behind, -elevation, elevation)
         out[:, CUE_INDEX[f"{side}_upper_arm_abduction"]] = np.degrees(np.arcsin(np.clip(np.abs(u[:, 1]), 0.0, 1.0)))
         out[:, CUE_INDEX[f"{side}_elbow_flexion"]] = _angle(upper, fore)

@@ -5,7 +5,8 @@
   rater variability, ../shared/reference/ergonomics.md section 5), so the teacher learns a
   distribution, not a point.
 * :func:`calibrate_teacher`: ``samples`` raw teacher samples per training window, and a monotone
-  map from them to the window's rule-based intensity u (:meth:`Calibration.fit`).
+  map from them to the rule-based intensity u (:meth:`Calibration.fit`: quantile mapping onto
+  the noisy labels by default, or isotonic regression on the clean ones).
 * :func:`distill_student`: teacher targets (mu, rho) from ``samples`` (S = 8) calibrated samples
   per window, for every window; the student regresses them (MSE) on the training windows.
 
@@ -25,6 +26,7 @@ import numpy as np
 import torch
 from tqdm import tqdm
 
+from ergorl.risk.features import to_unit
 from ergorl.risk.models import (
     Calibration, RiskStudent, Standardiser, StudentNet, TeacherConfig, load_teacher, new_teacher,
 )
@@ -138,15 +140,21 @@ def train_teacher(windows_path: str | Path, out_path: str | Path, config: dict[s
 
 
 def calibrate_teacher(teacher_path: str | Path, windows_path: str | Path, out_path: str | Path, samples: int,
-                      seed: int, n_knots: int = 64) -> Calibration:
-    """Fit and write the monotone calibration on the teacher's training windows."""
+                      seed: int, n_knots: int = 64, method: str = "quantile", label_noise_reba: float = 1.0
+                      ) -> Calibration:
+    """Fit and write the monotone calibration on the teacher's training windows: ``samples`` raw
+    samples per window against that window's rule target, with the training label noise for
+    ``method="quantile"`` (noisy labels are what the teacher samples), clean for ``"isotonic"``."""
     teacher = load_teacher(teacher_path, calibration=None)
     windows = load_windows(windows_path)
     mask = _split(windows, "train")
     generator = torch.Generator().manual_seed(seed + 1)
     raw = teacher.sample_raw(windows["X"][mask], samples, generator)
-    target = np.repeat(windows["rule_u"][mask][:, None], samples, axis=1)
-    calibration = Calibration.fit(raw, target, n_knots)
+    risk = np.repeat(windows["rule_risk"][mask][:, None], samples, axis=1)
+    if method == "quantile":
+        noise = np.random.default_rng(seed + 1).normal(0.0, label_noise_reba, risk.shape)
+        risk = risk + noise
+    calibration = Calibration.fit(raw, to_unit(risk), n_knots, method)
     calibration.save(out_path)
     log.info("calibration: %d pairs, raw %.2f..%.2f -> u %.3f..%.3f", calibration.fitted_on, calibration.raw_knots[0],
              calibration.raw_knots[-1], calibration.u_knots[0], calibration.u_knots[-1])

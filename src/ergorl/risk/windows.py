@@ -7,8 +7,12 @@ plus a bounded, smooth random joint residual, in the clip's scene with a payload
 The residual is a cubic spline through Gaussian knots every ``residual_knot_s`` seconds, scaled by
 a per-episode amplitude ~ U(0, 1) times ``residual_scale_rad`` and clipped to twice that: the data
 then cover the states a learning policy's bounded residuals visit. Windows end every ``stride``
-steps from step H - 1 on; an episode that terminates keeps the windows ending at or before its
-terminal state (a diverged state is dropped). Risk labels are wanted for every posture a policy
+steps from step H - 1 on; the last window of an episode that a safety check ended is flagged
+``terminated`` (a diverged state is dropped). With the collection limits below, what ends an
+episode is a fall, a joint limit, a non-foot contact or lost support: the falling states after
+the last window are not working postures and get no extra window. Episodes that end before H
+steps give no window; the summary counts them by reason (they bias the data towards postures
+that last, which is noted in the README). Risk labels are wanted for every posture a policy
 may reach, the overloaded ones above all, so collection does not stop at L5/S1 overload or at the
 COM leaving the support (:func:`collection_limits`); joint limits, falls, non-foot contact, lost
 support and divergence still end an episode, since what follows them is no working posture.
@@ -16,8 +20,8 @@ support and divergence still end an episode, since what follows them is no worki
 Writes ``windows.npz``: ``X`` (n, N_FEATURES) float32, ``rule_risk`` (n,) smooth 1..15,
 ``rule_u`` (n,) = (rule_risk - 1) / 14, ``rule_reba`` (n,) discrete, ``split`` (n,) "train"/"val"
 (the clip's split: validation windows come from clips never seen in training), ``clip_id``,
-``subject_id``, ``category``, ``episode`` (n,), ``terminated`` (n,) bool (the episode ended by a
-safety termination within the window), ``feature_names``, ``feature_blocks``.
+``subject_id``, ``category``, ``episode`` (n,), ``terminated`` (n,) bool (the episode's last
+window, and a safety check ended the episode), ``feature_names``, ``feature_blocks``.
 """
 
 from __future__ import annotations
@@ -146,7 +150,7 @@ def _clip_windows(args: tuple) -> list[dict]:
         static = static_support_frames(executor.model, reference["qpos"])
     n_ref, nu = len(reference["qpos"]), executor.model.nu
     steps = settings.episode_steps
-    out = []
+    out, short = [], []  # short: termination reasons of episodes too short for one window
     for episode in range(settings.episodes_per_clip):
         start = int(rng.integers(0, max(1, n_ref - steps - 1)))
         executor.payload_kg = float(rng.uniform(*scene_settings.payload_kg))
@@ -155,12 +159,21 @@ def _clip_windows(args: tuple) -> list[dict]:
         targets = reference["qpos"][frames, HINGE_QPOS:] + residual
         block, reason = rollout_frames(executor, reference, start, targets, static, index)
         context = EpisodeContext(executor.payload_kg, scene.kind, subject)
-        for end in range(settings.window_frames - 1, len(block), settings.stride):
+        safety_end = reason is not None and reason != PHYSICS_DIVERGENCE
+        ends = window_ends(len(block), settings.window_frames, settings.stride)
+        for end in ends:
             risk = window_features(block.window(end, settings.window_frames), context, settings.coupling)
             out.append({"X": risk.features, "rule_risk": risk.rule_risk, "rule_reba": risk.rule_reba,
-                        "terminated": reason is not None and end == len(block) - 1, "episode": episode,
+                        "terminated": safety_end and end == ends[-1], "episode": episode,
                         "payload_kg": executor.payload_kg})
-    return out
+        if len(block) < settings.window_frames:
+            short.append(reason or "none")
+    return out, short
+
+
+def window_ends(n_frames: int, window: int, stride: int) -> list[int]:
+    """Last-frame indices of the windows of an ``n_frames`` record: every ``stride`` from ``window - 1``."""
+    return list(range(window - 1, n_frames, stride))
 
 
 def build_windows(retarget_index: pd.DataFrame, subjects: pd.DataFrame, humanoid_dir: str | Path, out_path: str | Path,
@@ -172,18 +185,19 @@ def build_windows(retarget_index: pd.DataFrame, subjects: pd.DataFrame, humanoid
     jobs = [(row, {**subject_rows[row["subject_id"]], "subject_id": row["subject_id"]},
              str(Path(humanoid_dir) / f"{row['subject_id']}.xml"), settings, scene_settings, limits, seed)
             for row in retarget_index.to_dict("records")]
-    records, meta, failed = [], [], []
+    records, meta, failed, short = [], [], [], []
     with ProcessPoolExecutor(max_workers=max(1, threads)) as pool:
         futures = [pool.submit(_clip_windows, job) for job in jobs]
         for job, future in tqdm(zip(jobs, futures), total=len(jobs), desc="risk windows", unit="clip", mininterval=2.0):
             row = job[0]
             try:
-                windows = future.result()
+                windows, too_short = future.result()
             except Exception as exc:  # one bad clip never kills the run
                 log.exception("risk windows of %s failed", row["clip_id"])
                 failed.append(f"{row['clip_id']}: {type(exc).__name__}: {exc}")
                 continue
             records += windows
+            short += too_short
             meta += [(row["clip_id"], row["subject_id"], row["category"], row["split"])] * len(windows)
     if not records:
         raise RuntimeError("no risk window could be collected; see the log")
@@ -207,7 +221,12 @@ def build_windows(retarget_index: pd.DataFrame, subjects: pd.DataFrame, humanoid
                "rule_risk": {"mean": float(rule_risk.mean()), "p05": float(np.percentile(rule_risk, 5)),
                              "p95": float(np.percentile(rule_risk, 95)), "max": float(rule_risk.max())},
                "rule_u_at_least_0.8": float((to_unit(rule_risk) >= 0.8).mean()),
-               "terminated_windows": float(arrays["terminated"].mean())}
+               "terminated_windows": float(arrays["terminated"].mean()),
+               "episodes": len(jobs) * settings.episodes_per_clip,
+               "episodes_too_short": {reason: short.count(reason) for reason in sorted(set(short))}}
+    if short:
+        log.info("%d episodes ended before %d steps and gave no window: %s", len(short), settings.window_frames,
+                 summary["episodes_too_short"])
     log.info("risk windows: %d (train %d, val %d), rule risk mean %.2f, p95 %.2f", summary["windows"],
              summary["train"], summary["val"], summary["rule_risk"]["mean"], summary["rule_risk"]["p95"])
     return summary
