@@ -79,6 +79,8 @@ risk:                        # rule-based risk, diffusion teacher, calibration, 
   window_frames: 32          # H: control steps per window (the policy's history length)
   tail_threshold: 0.8        # u_hi: tail event u >= 0.8 on the calibrated scale (REBA ~12.2)
   coupling: 1                # REBA coupling of the virtual payload: 1 = fair (no handle)
+  split_by: clip             # validation windows: clip (the BABEL split) | subject (held-out workers)
+  val_subject_fraction: 0.25 # with split_by: subject, the share of subjects held out
   windows:                   # physics rollouts the windows come from
     episodes_per_clip: 24    # episodes per clip, each from a random reference frame
     episode_steps: 48        # control steps per episode

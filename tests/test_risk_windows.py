@@ -107,7 +107,7 @@ def test_settings_are_checked():
         WindowSettings(window_frames=32, episode_steps=16)
     cfg = {"window_frames": 32, "coupling": 1, "windows": {"episodes_per_clip": 2, "episode_steps": 40, "stride": 8,
                                                            "residual_scale_rad": 0.2, "residual_knot_s": 0.3}}
-    assert WindowSettings.from_config(cfg) == WindowSettings(32, 2, 40, 8, 0.2, 0.3, 1)
+    assert WindowSettings.from_config(cfg) == WindowSettings(32, 2, 40, 8, 0.2, 0.3, 1, "clip", 0.25)
 
 
 def test_window_ends_follow_the_stride():
@@ -116,3 +116,26 @@ def test_window_ends_follow_the_stride():
     assert window_ends(48, 32, 8) == [31, 39, 47]
     assert window_ends(45, 32, 8) == [31, 39]
     assert window_ends(20, 32, 8) == []
+
+
+def test_subjects_missing_from_the_table_are_named(tmp_path):
+    index = pd.DataFrame([{"clip_id": "c", "subject_id": "ghost", "category": "reach", "split": "train", "path": "x"}])
+    subjects = pd.DataFrame([{"subject_id": "S1", "stature_m": 1.7}])
+    with pytest.raises(ValueError, match="ghost"):
+        build_windows(index, subjects, tmp_path, tmp_path / "w.npz", SETTINGS, SceneSettings(), SafetyLimits(), 0)
+
+
+def test_subject_split_holds_out_whole_workers():
+    from ergorl.risk.windows import assign_split
+
+    subjects = np.array(["a", "a", "b", "c", "c", "d"])
+    clip_split = np.array(["train", "val", "train", "train", "val", "train"])
+    assert assign_split(clip_split, subjects, "clip", 0.25, 0).tolist() == clip_split.tolist()
+    split = assign_split(clip_split, subjects, "subject", 0.25, 0)
+    val_subjects = set(subjects[split == "val"])
+    assert len(val_subjects) == 1 and not val_subjects & set(subjects[split == "train"])
+    assert assign_split(clip_split, subjects, "subject", 0.25, 0).tolist() == split.tolist()  # seeded
+    with pytest.raises(ValueError, match="two subjects"):
+        assign_split(clip_split[:2], subjects[:2], "subject", 0.5, 0)
+    with pytest.raises(ValueError, match="split_by"):
+        WindowSettings(split_by="random")

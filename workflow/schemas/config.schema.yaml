@@ -126,6 +126,8 @@ properties:
       window_frames: {type: integer, minimum: 2, default: 32}
       tail_threshold: {type: number, exclusiveMinimum: 0, exclusiveMaximum: 1, default: 0.8}
       coupling: {type: integer, minimum: 0, maximum: 3, default: 1}
+      split_by: {enum: [clip, subject], default: clip}
+      val_subject_fraction: {type: number, exclusiveMinimum: 0, exclusiveMaximum: 1, default: 0.25}
       windows:
         type: object
         additionalProperties: false

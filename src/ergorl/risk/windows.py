@@ -19,7 +19,9 @@ support and divergence still end an episode, since what follows them is no worki
 
 Writes ``windows.npz``: ``X`` (n, N_FEATURES) float32, ``rule_risk`` (n,) smooth 1..15,
 ``rule_u`` (n,) = (rule_risk - 1) / 14, ``rule_reba`` (n,) discrete, ``split`` (n,) "train"/"val"
-(the clip's split: validation windows come from clips never seen in training), ``clip_id``,
+(``split_by="clip"``: the clip's BABEL split, so validation windows come from clips never seen in
+training; ``"subject"``: every clip of a held-out share of the subjects is validation, so
+validation windows come from unseen workers and clips; :func:`assign_split`), ``clip_id``,
 ``subject_id``, ``category``, ``episode`` (n,), ``terminated`` (n,) bool (the episode's last
 window, and a safety check ended the episode), ``feature_names``, ``feature_blocks``.
 """
@@ -66,8 +68,12 @@ class WindowSettings:
     residual_scale_rad: float = 0.25
     residual_knot_s: float = 0.25
     coupling: int = 0
+    split_by: str = "clip"  # "clip" (BABEL split) or "subject" (held-out workers)
+    val_subject_fraction: float = 0.25
 
     def __post_init__(self) -> None:
+        if self.split_by not in ("clip", "subject"):
+            raise ValueError(f"risk.split_by must be 'clip' or 'subject', got {self.split_by!r}")
         if self.episode_steps < self.window_frames:
             raise ValueError(f"risk.windows.episode_steps ({self.episode_steps}) must be >= risk.window_frames "
                              f"({self.window_frames})")
@@ -78,6 +84,8 @@ class WindowSettings:
     @classmethod
     def from_config(cls, risk_cfg: Mapping[str, Any]) -> "WindowSettings":
         return cls(window_frames=int(risk_cfg["window_frames"]), coupling=int(risk_cfg["coupling"]),
+                   split_by=str(risk_cfg.get("split_by", "clip")),
+                   val_subject_fraction=float(risk_cfg.get("val_subject_fraction", 0.25)),
                    **{k: v for k, v in risk_cfg["windows"].items()})
 
 
@@ -138,7 +146,8 @@ def rollout_frames(executor: Executor, reference: Mapping[str, np.ndarray], star
     return FrameBlock(**{k: np.asarray(v) for k, v in rows.items()}), reason
 
 
-def _clip_windows(args: tuple) -> list[dict]:
+def _clip_windows(args: tuple) -> tuple[list[dict], list[str]]:
+    """The windows of one clip, and the termination reasons of its episodes too short for a window."""
     row, subject, model_xml, settings, scene_settings, limits, seed = args
     reference = dict(np.load(row["path"]))
     rng = np.random.default_rng(_episode_seed(seed, row["clip_id"]))
@@ -171,6 +180,20 @@ def _clip_windows(args: tuple) -> list[dict]:
     return out, short
 
 
+def assign_split(clip_split: np.ndarray, subject_id: np.ndarray, split_by: str, val_subject_fraction: float,
+                 seed: int) -> np.ndarray:
+    """The train/val label of each window: its clip's split, or ``"val"`` for the windows of a
+    seeded random ``val_subject_fraction`` of the subjects (at least one, never all)."""
+    if split_by == "clip":
+        return np.asarray(clip_split)
+    subjects = sorted(set(subject_id.tolist()))
+    if len(subjects) < 2:
+        raise ValueError("risk.split_by: subject needs at least two subjects")
+    n_val = min(max(1, int(round(val_subject_fraction * len(subjects)))), len(subjects) - 1)
+    held_out = set(np.random.default_rng([seed, 11]).choice(subjects, size=n_val, replace=False).tolist())
+    return np.where(np.isin(subject_id, list(held_out)), "val", "train")
+
+
 def window_ends(n_frames: int, window: int, stride: int) -> list[int]:
     """Last-frame indices of the windows of an ``n_frames`` record: every ``stride`` from ``window - 1``."""
     return list(range(window - 1, n_frames, stride))
@@ -182,6 +205,10 @@ def build_windows(retarget_index: pd.DataFrame, subjects: pd.DataFrame, humanoid
     """Collect the windows of every clip (a failing clip is logged and skipped) into ``out_path``;
     returns a summary."""
     subject_rows = subjects.set_index("subject_id").to_dict("index")
+    missing = sorted(set(retarget_index["subject_id"]) - set(subject_rows))
+    if missing:
+        raise ValueError(f"subjects {missing} of the retarget index are not in the subject table; rebuild both "
+                         "from the same clips (rules subjects and retarget)")
     jobs = [(row, {**subject_rows[row["subject_id"]], "subject_id": row["subject_id"]},
              str(Path(humanoid_dir) / f"{row['subject_id']}.xml"), settings, scene_settings, limits, seed)
             for row in retarget_index.to_dict("records")]
@@ -201,7 +228,8 @@ def build_windows(retarget_index: pd.DataFrame, subjects: pd.DataFrame, humanoid
             meta += [(row["clip_id"], row["subject_id"], row["category"], row["split"])] * len(windows)
     if not records:
         raise RuntimeError("no risk window could be collected; see the log")
-    clip_id, subject_id, category, split = (np.array(column) for column in zip(*meta))
+    clip_id, subject_id, category, clip_split = (np.array(column) for column in zip(*meta))
+    split = assign_split(clip_split, subject_id, settings.split_by, settings.val_subject_fraction, seed)
     rule_risk = np.array([r["rule_risk"] for r in records])
     arrays = {
         "X": np.stack([r["X"] for r in records]).astype(np.float32), "rule_risk": rule_risk, "rule_u": to_unit(rule_risk),
@@ -217,6 +245,9 @@ def build_windows(retarget_index: pd.DataFrame, subjects: pd.DataFrame, humanoid
     out_path.parent.mkdir(parents=True, exist_ok=True)
     np.savez_compressed(out_path, **arrays)
     summary = {"windows": len(rule_risk), "train": int((split == "train").sum()), "val": int((split == "val").sum()),
+               "split_by": settings.split_by, "val_subjects": sorted(set(subject_id[split == "val"].tolist())),
+               "val_subjects_also_in_train": sorted(set(subject_id[split == "val"].tolist())
+                                                    & set(subject_id[split == "train"].tolist())),
                "clips": int(len(set(clip_id))), "clips_failed": failed,
                "rule_risk": {"mean": float(rule_risk.mean()), "p05": float(np.percentile(rule_risk, 5)),
                              "p95": float(np.percentile(rule_risk, 95)), "max": float(rule_risk.max())},

@@ -226,7 +226,7 @@ class Executor:
         self.control_dt_s = self.model.opt.timestep * CONTROL_SUBSTEPS
         m = self.model
         self.ctrl_low, self.ctrl_high = m.actuator_ctrlrange.T.copy()
-        self.payload_kg = 0.0 if scene is None else float(scene.payload_kg)
+        self.payload_kg = 0.0 if scene is None else float(scene.payload_kg)  # applied at every reset; may change between episodes
         self._hands = np.array([m.body(name).id for name in HAND_BODIES])
         self._feet = np.array([m.body(name).id for name in FOOT_BODIES])
         self._key_sites = np.array([m.site(name).id for name in KEY_SITES])
