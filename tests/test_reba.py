@@ -279,3 +279,13 @@ def test_smooth_broadcasts_over_arrays():
     out = R.reba_smooth(rng.uniform(-30, 90, shape), 0, 0, 10, 0, 0, rng.uniform(0, 90, shape), 1.0,
                         rng.uniform(0, 150, shape), 0, 80, 5.0)
     assert out.shape == shape and np.all((out >= 1) & (out <= 15))
+
+
+def test_positional_fields_follow_the_documented_order():
+    # trunk_flexion, trunk_side_bend, trunk_twist, neck_flexion, neck_side_bend, neck_twist, knee_flexion,
+    # bilateral_support, upper_arm_flexion, upper_arm_abduction, shoulder_raised, arm_supported, elbow_flexion,
+    # wrist_flexion, wrist_deviation, load_kg, shock, coupling, activity
+    p = RebaPosture(70, 0, 15, 30, 0, 0, 45, True, 60, 0, False, False, 30, 0, 0, 12, False, 1, 1)
+    assert p == dataclasses.replace(NEUTRAL, trunk_flexion=70, trunk_twist=15, neck_flexion=30, knee_flexion=45,
+                                    upper_arm_flexion=60, elbow_flexion=30, load_kg=12, coupling=1, activity=1)
+    assert isinstance(reba_score(p), int) and reba_score(p) == 11
