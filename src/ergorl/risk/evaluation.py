@@ -27,6 +27,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import torch  # noqa: E402
+from sklearn import metrics  # noqa: E402
 
 from ergorl.risk.features import to_reba  # noqa: E402
 from ergorl.risk.models import Calibration, load_student, load_teacher  # noqa: E402
@@ -38,11 +39,8 @@ ACCEPTANCE = {"student_r2_mu": 0.9, "student_mae_rho": 0.05, "teacher_r2_mu_vs_r
 
 
 def r2_score(prediction: np.ndarray, target: np.ndarray) -> float:
-    """Coefficient of determination of ``prediction`` for ``target``."""
-    target = np.asarray(target, dtype=float)
-    residual = np.sum((np.asarray(prediction, dtype=float) - target) ** 2)
-    total = np.sum((target - target.mean()) ** 2)
-    return float(1.0 - residual / total) if total > 0 else float("nan")
+    """Coefficient of determination of ``prediction`` for ``target`` (sklearn's, arguments in this order)."""
+    return float(metrics.r2_score(target, prediction))
 
 
 def median_seconds(fn: Callable[[], object], repeats: int) -> float:
@@ -61,7 +59,7 @@ def evaluate_risk(teacher_path: str | Path, calibration_path: str | Path, studen
     """All held-out numbers (see the module docstring); writes the figure."""
     teacher = load_teacher(teacher_path, calibration_path)
     student = load_student(student_path)
-    calibration = Calibration.load(calibration_path)
+    calibration = teacher.calibration
     windows = load_windows(windows_path)
     with np.load(targets_path) as targets:
         target_mu, target_rho = targets["mu"], targets["rho"]

@@ -48,7 +48,7 @@ from ergorl.risk.features import (
 )
 from ergorl.risk.posture import BodyIndex, read_state
 from ergorl.sim.executor import Executor
-from ergorl.sim.safety import PHYSICS_DIVERGENCE, SafetyLimits, static_support_frames
+from ergorl.sim.safety import PHYSICS_DIVERGENCE, SafetyLimits, reference_static_support
 from ergorl.sim.scenes import SceneSettings, sample_scene
 
 log = logging.getLogger(__name__)
@@ -112,10 +112,11 @@ def _episode_seed(seed: int, clip_id: str) -> np.random.SeedSequence:
 
 
 def rollout_frames(executor: Executor, reference: Mapping[str, np.ndarray], start: int, targets: np.ndarray,
-                   static: np.ndarray, index: BodyIndex) -> tuple[FrameBlock, str | None]:
-    """Run ``targets`` (steps, nu) from reference frame ``start``; per-step records until the
-    first termination (its state included unless it diverged) and the termination reason."""
-    executor.reset(reference["qpos"][start], reference["qvel"][start])
+                   static: np.ndarray, index: BodyIndex, payload_kg: float) -> tuple[FrameBlock, str | None]:
+    """Run ``targets`` (steps, nu) from reference frame ``start`` with ``payload_kg`` at the hands;
+    per-step records until the first termination (its state included unless it diverged) and the
+    termination reason."""
+    executor.reset(reference["qpos"][start], reference["qvel"][start], payload_kg=payload_kg)
     data, n_ref = executor.data, len(reference["qpos"])
     rows: dict[str, list] = {k: [] for k in ("joint_angles", "joint_velocities", "xpos", "xmat", "feet_on_floor",
                                              "compression_n", "flexion_moment_nm", "axial_force_n", "com_margin_m")}
@@ -154,27 +155,25 @@ def _clip_windows(args: tuple) -> tuple[list[dict], list[str]]:
     scene = sample_scene(row["category"], reference["qpos"], reference["key_positions"], rng, scene_settings)
     executor = Executor(model_xml, scene=scene, limits=collection_limits(limits), record=False)
     index = BodyIndex.of(executor.model)
-    static = reference.get("static_support")
-    if static is None:
-        static = static_support_frames(executor.model, reference["qpos"])
+    static = reference_static_support(executor.model, reference)
     n_ref, nu = len(reference["qpos"]), executor.model.nu
     steps = settings.episode_steps
     out, short = [], []  # short: termination reasons of episodes too short for one window
     for episode in range(settings.episodes_per_clip):
         start = int(rng.integers(0, max(1, n_ref - steps - 1)))
-        executor.payload_kg = float(rng.uniform(*scene_settings.payload_kg))
+        payload_kg = float(rng.uniform(*scene_settings.payload_kg))
         frames = np.minimum(np.arange(start + 1, start + steps + 1), n_ref - 1)
         residual = smooth_residuals(rng, steps, nu, settings.residual_scale_rad, settings.residual_knot_s)
         targets = reference["qpos"][frames, HINGE_QPOS:] + residual
-        block, reason = rollout_frames(executor, reference, start, targets, static, index)
-        context = EpisodeContext(executor.payload_kg, scene.kind, subject)
+        block, reason = rollout_frames(executor, reference, start, targets, static, index, payload_kg)
+        context = EpisodeContext(payload_kg, scene.kind, subject)
         safety_end = reason is not None and reason != PHYSICS_DIVERGENCE
         ends = window_ends(len(block), settings.window_frames, settings.stride)
         for end in ends:
             risk = window_features(block.window(end, settings.window_frames), context, settings.coupling)
             out.append({"X": risk.features, "rule_risk": risk.rule_risk, "rule_reba": risk.rule_reba,
                         "terminated": safety_end and end == ends[-1], "episode": episode,
-                        "payload_kg": executor.payload_kg})
+                        "payload_kg": payload_kg})
         if len(block) < settings.window_frames:
             short.append(reason or "none")
     return out, short

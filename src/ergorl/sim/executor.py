@@ -47,7 +47,7 @@ import numpy as np
 from ergorl.sim.humanoid import CONTROL_SUBSTEPS, FOOT_BODIES, KEY_SITES
 from ergorl.sim.lumbar import LumbarLoad
 from ergorl.sim.safety import (
-    DIVERGED_READING, PHYSICS_DIVERGENCE, ROOT_BODY, SafetyLimits, SafetyMonitor, static_support_frames,
+    DIVERGED_READING, PHYSICS_DIVERGENCE, ROOT_BODY, SafetyLimits, SafetyMonitor, reference_static_support,
 )
 
 log = logging.getLogger(__name__)
@@ -226,7 +226,7 @@ class Executor:
         self.control_dt_s = self.model.opt.timestep * CONTROL_SUBSTEPS
         m = self.model
         self.ctrl_low, self.ctrl_high = m.actuator_ctrlrange.T.copy()
-        self.payload_kg = 0.0 if scene is None else float(scene.payload_kg)  # applied at every reset; may change between episodes
+        self.payload_kg = 0.0 if scene is None else float(scene.payload_kg)  # applied at every reset
         self._hands = np.array([m.body(name).id for name in HAND_BODIES])
         self._feet = np.array([m.body(name).id for name in FOOT_BODIES])
         self._key_sites = np.array([m.site(name).id for name in KEY_SITES])
@@ -240,10 +240,14 @@ class Executor:
 
     # ------------------------------------------------------------------------------- episode API
 
-    def reset(self, qpos: np.ndarray, qvel: np.ndarray, capacity: int = DEFAULT_CAPACITY) -> None:
+    def reset(self, qpos: np.ndarray, qvel: np.ndarray, capacity: int = DEFAULT_CAPACITY,
+              payload_kg: float | None = None) -> None:
         """Reference-state initialisation: set qpos/qvel (e.g. a reference frame), hold the hinge
-        angles as targets, apply the payload and run ``mj_forward``."""
+        angles as targets, apply the payload (``payload_kg`` replaces the scene's from this episode
+        on) and run ``mj_forward``."""
         m, d = self.model, self.data
+        if payload_kg is not None:
+            self.payload_kg = float(payload_kg)
         qpos, qvel = np.asarray(qpos, dtype=float), np.asarray(qvel, dtype=float)
         if qpos.shape != (m.nq,) or qvel.shape != (m.nv,):
             raise ValueError(f"reset needs qpos ({m.nq},) and qvel ({m.nv},), got {qpos.shape} and {qvel.shape}")
@@ -294,12 +298,11 @@ class Executor:
         (n, 5, 3), optional ``static_support`` (n,) bool) from reference-state init, one control
         step per frame, joint targets = the next frame's hinge angles (+ ``residuals`` (n, nu), row
         k for step k); stops at the first termination. The COM-over-support check runs in the
-        target frames that hold ``static_support`` (computed by :func:`static_support_frames` when
-        absent). Always records, whatever ``record`` says."""
+        target frames that hold ``static_support`` (computed from ``qpos`` when absent, see
+        :func:`ergorl.sim.safety.reference_static_support`). Always records, whatever ``record`` says."""
         qpos, qvel = np.asarray(reference["qpos"], dtype=float), np.asarray(reference["qvel"], dtype=float)
         n = len(qpos)
-        static = reference.get("static_support")
-        static = static_support_frames(self.model, qpos) if static is None else np.asarray(static, dtype=bool)
+        static = reference_static_support(self.model, reference)
         targets = qpos[:, self._hinge_qpos]
         frames = np.minimum(np.arange(n) + 1, n - 1)
         if residuals is not None:

@@ -313,6 +313,13 @@ def static_support_frames(model: mujoco.MjModel, qpos: np.ndarray, floor_toleran
     return out
 
 
+def reference_static_support(model: mujoco.MjModel, reference: Mapping[str, np.ndarray]) -> np.ndarray:
+    """The reference's per-frame ``static_support`` flags (written by retargeting), computed by
+    :func:`static_support_frames` from its ``qpos`` when the reference has none."""
+    static = reference.get("static_support")
+    return static_support_frames(model, reference["qpos"]) if static is None else np.asarray(static, dtype=bool)
+
+
 class SupportCache:
     """The support polygon of the current contacts, rebuilt only when a contact point moved by
     more than ``tolerance_m`` from the points it was built from (or the contact count changed):
