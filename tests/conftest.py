@@ -64,7 +64,7 @@ def write_babel(tmp_path):
 @pytest.fixture(scope="session")
 def smpl_dir(tmp_path_factory) -> Path:
     """The embedded SMPL stand-in (neutral, male, female), written once per test session."""
-    from ergorl.body.smpl_standin import write_smpl_standin
+    from ergorl.embedded.smpl_standin import write_smpl_standin
 
     out = tmp_path_factory.mktemp("smpl")
     write_smpl_standin(out, genders=("neutral", "male", "female"), seed=0)

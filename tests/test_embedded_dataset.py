@@ -11,7 +11,7 @@ import pytest
 
 from ergorl.data.amass import load_amass
 from ergorl.data.babel import load_babel, resolve_feat_p
-from ergorl.data.synthetic.dataset import DISTRACTORS, EmbeddedSettings, sample_subjects, write_embedded_dataset
+from ergorl.embedded.dataset import DISTRACTORS, EmbeddedSettings, sample_subjects, write_embedded_dataset
 
 SETTINGS = EmbeddedSettings(n_subjects=5, duration_s=(8.5, 9.0), source_fps=(120.0, 59.94, 250.0), smplx_fraction=0.4)
 

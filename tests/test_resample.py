@@ -10,7 +10,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.spatial.transform import Rotation
 
-from ergorl.data.records import BodyMotion
+from ergorl.smpl.motion import BodyMotion
 from ergorl.data.resample import output_times, resample_motion
 
 

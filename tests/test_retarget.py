@@ -6,10 +6,10 @@ import mujoco
 import numpy as np
 import pytest
 
-from ergorl.body.skeleton import JOINT_INDEX as J
-from ergorl.body.smpl import SmplBodyModels
+from ergorl.smpl.skeleton import JOINT_INDEX as J
+from ergorl.smpl.model import SmplBodyModels
 from ergorl.body.subjects import default_descriptors
-from ergorl.data.records import BodyMotion
+from ergorl.smpl.motion import BodyMotion
 from ergorl.sim.humanoid import JOINT_NAMES, SOLE_GEOMS, write_humanoid_xml
 from ergorl.sim.references import phase_indices
 from ergorl.sim.retarget import _geom_bottom, hinge_ranges, ik_model, normalise_root, solve_clip
@@ -29,7 +29,7 @@ def squat_motion(models, betas, frames=240, heading=0.7):
     """SMPL joints (z-up) of the embedded generator's squat pick-up, rotated to another heading."""
     from scipy.spatial.transform import Rotation
 
-    from ergorl.data.synthetic.motions import SubjectHabits, generate_sequence
+    from ergorl.embedded.motions import SubjectHabits, generate_sequence
 
     rest = models.rest_body(betas, "male").joints
     habits = SubjectHabits(lift_strategy=0.9, reach_height=1.0, tempo=1.0, stance_width=0.25, step_length=0.65,

@@ -9,9 +9,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from ergorl.body.skeleton import JOINT_INDEX as J
-from ergorl.body.smpl import SmplBodyModels, canonical_to_zup
-from ergorl.data.records import BodyMotion
+from ergorl.smpl.skeleton import JOINT_INDEX as J
+from ergorl.smpl.model import SmplBodyModels, canonical_to_zup
+from ergorl.smpl.motion import BodyMotion
 from ergorl.errors import BodyModelError, DataFormatError
 
 

@@ -12,7 +12,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.spatial import cKDTree
 
-from ergorl.body import smpl_standin as standin
+from ergorl.embedded import smpl_standin as standin
 
 N_BETAS = 16
 EXPECTED_KEYS = {"v_template", "shapedirs", "posedirs", "J_regressor", "weights", "kintree_table", "f"}

@@ -6,7 +6,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from ergorl.body.smpl import SmplBodyModels
+from ergorl.smpl.model import SmplBodyModels
 from ergorl.body.subjects import build_subject_table, default_descriptors, read_overrides
 from ergorl.errors import DataFormatError
 

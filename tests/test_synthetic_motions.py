@@ -10,8 +10,8 @@ import pytest
 import torch
 from smplx.lbs import batch_rigid_transform, batch_rodrigues
 
-from ergorl.data.synthetic import kinematics as kin
-from ergorl.data.synthetic import motions as mo
+from ergorl.embedded import kinematics as kin
+from ergorl.embedded import motions as mo
 
 # The neutral SMPL average skeleton (canonical frame, relative to the pelvis).
 NEUTRAL_OFFSETS = np.array([
@@ -469,7 +469,7 @@ def test_distractors_look_like_their_actions():
 
 
 def test_action_vocabulary_has_babel_labels():
-    from ergorl.data.synthetic.dataset import ACTION_LABELS
+    from ergorl.embedded.dataset import ACTION_LABELS
 
     assert set(mo.ACTION_VOCABULARY) <= set(ACTION_LABELS)
 

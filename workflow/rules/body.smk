@@ -7,7 +7,7 @@ rule subjects:
         index=rules.clips.output.index,
         smpl=smpl_model_files(),
         overrides=subject_overrides(),
-        code=package_files("body"),
+        code=code_inputs("subjects"),
     output:
         table="results/subjects/subjects.parquet",
         tsv="results/subjects/subjects.tsv",
@@ -26,7 +26,7 @@ rule humanoids:
     """Per-subject 28-DoF MuJoCo humanoids (results/humanoids/<subject_id>.xml)."""
     input:
         subjects=rules.subjects.output.table,
-        code=package_files("sim/humanoid", "sim/gains"),
+        code=code_inputs("humanoids"),
     output:
         models=directory("results/humanoids"),
     params:
@@ -46,7 +46,7 @@ rule retarget:
         clips=rules.clips.output.index,
         subjects=rules.subjects.output.table,
         humanoids=rules.humanoids.output.models,
-        code=package_files("sim/humanoid", "sim/gains", "sim/retarget", "sim/references"),
+        code=code_inputs("retarget"),
     output:
         index="results/retarget/index.parquet",
         skipped="results/retarget/skipped.tsv",

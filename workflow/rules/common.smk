@@ -1,5 +1,8 @@
 # Helpers shared by the stage rule files: input locations and code tracking.
+import os
 from pathlib import Path
+
+from ergorl.codedeps import package_dependencies
 
 EMBEDDED = "results/data"
 EXTERNAL_DATA_KEYS = ("amass_root", "babel_dir")
@@ -29,14 +32,13 @@ USE_EMBEDDED_DATA = not config["data"]["amass_root"]
 USE_EMBEDDED_SMPL = not config["body_model"]["smpl_dir"]
 
 
-def package_files(*subpackages):
-    """Package sources a rule depends on, tracked as inputs so code edits rerun the rule."""
-    root = Path(workflow.basedir) / "src" / "ergorl"
-    files = [root / "errors.py", root / "jobs.py"]
-    for sub in subpackages:
-        path = root / sub
-        files += sorted(path.rglob("*.py")) if path.is_dir() else [path.with_suffix(".py")]
-    return [str(f) for f in files]
+def code_inputs(script):
+    """The package modules ``workflow/scripts/<script>.py`` runs (its ``ergorl`` imports, transitively),
+    as paths relative to the working directory: inputs, so editing a module reruns exactly the rules
+    that import it, and a moved checkout or a fresh clone sees the same inputs."""
+    base = Path(workflow.basedir)
+    files = package_dependencies(base / "workflow" / "scripts" / f"{script}.py", base / "src")
+    return [os.path.relpath(f) for f in files]
 
 
 def smpl_dir():

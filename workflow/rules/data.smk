@@ -6,7 +6,7 @@ if USE_EMBEDDED_SMPL:
     rule embedded_smpl:
         """Format-faithful SMPL model pickles that smplx.SMPL loads unmodified."""
         input:
-            code=package_files("body/smpl_standin"),
+            code=code_inputs("embedded_smpl"),
         output:
             models=smpl_model_files(),
         params:
@@ -28,7 +28,7 @@ if USE_EMBEDDED_DATA:
         """Procedural construction-like motions written as AMASS (SMPL+H and SMPL-X) and BABEL files."""
         input:
             smpl=smpl_model_files(),
-            code=package_files("data/synthetic", "body/smpl"),
+            code=code_inputs("embedded_dataset"),
         output:
             amass=directory(f"{EMBEDDED}/amass"),
             babel=expand(f"{EMBEDDED}/babel/{{split}}.json", split=["train", "val"]),
@@ -55,7 +55,7 @@ rule clips:
         amass=amass_root(),
         babel=babel_files(),
         smpl=smpl_model_files(),
-        code=package_files("data", "body/smpl"),
+        code=code_inputs("clips"),
     output:
         index="results/clips/index.parquet",
         skipped="results/clips/skipped.tsv",

@@ -6,7 +6,7 @@ rule postures:
     input:
         retarget=rules.retarget.output.index,
         humanoids=rules.humanoids.output.models,
-        code=package_files("report/postures", "sim/render"),
+        code=code_inputs("postures"),
     output:
         postures="results/figures/postures.png",
         check="results/figures/retarget_check.png",

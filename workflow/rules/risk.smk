@@ -8,7 +8,7 @@ rule risk_windows:
         retarget=rules.retarget.output.index,
         subjects=rules.subjects.output.table,
         humanoids=rules.humanoids.output.models,
-        code=package_files("sim", "risk/__init__", "risk/reba", "risk/posture", "risk/features", "risk/windows", "risk/training"),
+        code=code_inputs("risk_windows"),
     output:
         windows="results/risk/windows.npz",
         summary="results/risk/windows_summary.json",
@@ -32,7 +32,7 @@ rule train_teacher:
     """Conditional DDPM over the scalar risk given the window features (rater noise on the targets)."""
     input:
         windows=rules.risk_windows.output.windows,
-        code=package_files("risk/__init__", "risk/features", "risk/models", "risk/training"),
+        code=code_inputs("train_teacher"),
     output:
         teacher="results/risk/teacher.pt",
         history="results/risk/teacher_training.json",
@@ -56,7 +56,7 @@ rule calibrate_teacher:
     input:
         teacher=rules.train_teacher.output.teacher,
         windows=rules.risk_windows.output.windows,
-        code=package_files("risk/__init__", "risk/features", "risk/models", "risk/training"),
+        code=code_inputs("calibrate_teacher"),
     output:
         calibration="results/risk/calibration.json",
     params:
@@ -79,7 +79,7 @@ rule distill_student:
         teacher=rules.train_teacher.output.teacher,
         calibration=rules.calibrate_teacher.output.calibration,
         windows=rules.risk_windows.output.windows,
-        code=package_files("risk/__init__", "risk/features", "risk/models", "risk/training"),
+        code=code_inputs("distill_student"),
     output:
         student="results/risk/student.pt",
         targets="results/risk/teacher_targets.npz",
@@ -107,7 +107,7 @@ rule evaluate_risk:
         student=rules.distill_student.output.student,
         targets=rules.distill_student.output.targets,
         windows=rules.risk_windows.output.windows,
-        code=package_files("risk/__init__", "risk/features", "risk/models", "risk/training", "risk/evaluation"),
+        code=code_inputs("evaluate_risk"),
     output:
         report="results/risk/eval.json",
         figure="results/figures/risk_calibration.png",

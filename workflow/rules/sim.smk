@@ -6,7 +6,7 @@ rule reference_rollouts:
     input:
         retarget=rules.retarget.output.index,
         humanoids=rules.humanoids.output.models,
-        code=package_files("sim"),
+        code=code_inputs("reference_rollouts"),
     output:
         rollouts="results/rto/rollouts.parquet",
         summary="results/rto/summary.json",

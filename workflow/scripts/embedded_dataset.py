@@ -1,5 +1,5 @@
 """Rule embedded_dataset: generate the AMASS/BABEL stand-in dataset."""
-from ergorl.data.synthetic.dataset import EmbeddedSettings, write_embedded_dataset
+from ergorl.embedded.dataset import EmbeddedSettings, write_embedded_dataset
 from ergorl.jobs import workflow_job
 
 with workflow_job(snakemake.log[0], snakemake.threads):

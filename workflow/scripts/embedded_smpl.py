@@ -1,7 +1,7 @@
 """Rule embedded_smpl: write the stand-in SMPL model pickles."""
 from pathlib import Path
 
-from ergorl.body.smpl_standin import write_smpl_standin
+from ergorl.embedded.smpl_standin import write_smpl_standin
 from ergorl.jobs import workflow_job
 
 with workflow_job(snakemake.log[0], snakemake.threads):

@@ -14,8 +14,9 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from ergorl.body.skeleton import JOINT_INDEX as J
-from ergorl.body.smpl import RestBody, SmplBodyModels
+from ergorl.body.norms import ROM_NORMS_DEG, default_rom_deg, default_strength_index
+from ergorl.smpl.skeleton import JOINT_INDEX as J
+from ergorl.smpl.model import RestBody, SmplBodyModels
 from ergorl.data.clips import load_clip
 from ergorl.errors import DataFormatError
 
@@ -32,24 +33,6 @@ SEGMENTS = {
 }
 REFERENCE_BMI = 23.0  # kg/m^2, adult population mean used for the neutral-girth body
 BMI_RANGE = (16.0, 40.0)
-# AAOS norms (degrees; ../shared/reference/ergonomics.md 6.4).
-ROM_NORMS_DEG = {
-    "rom_trunk_flexion_deg": 80.0, "rom_trunk_extension_deg": 25.0, "rom_trunk_lateral_deg": 35.0,
-    "rom_trunk_rotation_deg": 45.0, "rom_neck_flexion_deg": 45.0, "rom_neck_extension_deg": 45.0,
-    "rom_shoulder_flexion_deg": 180.0, "rom_shoulder_abduction_deg": 180.0, "rom_elbow_flexion_deg": 150.0,
-    "rom_hip_flexion_deg": 120.0, "rom_hip_extension_deg": 30.0, "rom_knee_flexion_deg": 135.0,
-    "rom_ankle_dorsiflexion_deg": 40.0, "rom_ankle_plantarflexion_deg": 50.0,
-}
-# Ankle dorsiflexion is the weight-bearing (lunge) range, typically 35-45 deg (Konor et al. 2012;
-# unverified here), not the passive straight-knee AAOS norm of 20 deg, which would forbid the
-# squats and crouches the study simulates.
-# ROM is larger in females (Soucie et al. 2011); a modest factor, overridable per subject.
-ROM_SEX_FACTOR = {"female": 1.05, "male": 0.97, "neutral": 1.0}
-ROM_MAX_DEG = {"rom_shoulder_flexion_deg": 180.0, "rom_shoulder_abduction_deg": 180.0}  # anatomical ceilings
-# Strength relative to a 75 kg male: muscle cross-section ~ mass^(2/3) (allometric scaling),
-# female/male ratio about 2/3 for whole-body strength.
-STRENGTH_REFERENCE_MASS_KG = 75.0
-STRENGTH_SEX_FACTOR = {"male": 1.0, "female": 0.67, "neutral": 0.83}
 OVERRIDABLE = {"mass_kg", "strength_index", "gender", *ROM_NORMS_DEG}
 
 
@@ -102,8 +85,8 @@ def default_descriptors(betas: np.ndarray, gender: str, models: SmplBodyModels,
     body = models.rest_body(betas, gender)
     mass = overrides.get("mass_kg") or estimate_mass_kg(body, models.rest_body(np.zeros_like(betas), gender))
     row = {"stature_m": body.stature_m, "mass_kg": mass, "bmi": mass / body.stature_m**2, **segment_lengths(body)}
-    row.update({k: min(v * ROM_SEX_FACTOR[gender], ROM_MAX_DEG.get(k, np.inf)) for k, v in ROM_NORMS_DEG.items()})
-    row["strength_index"] = STRENGTH_SEX_FACTOR[gender] * (mass / STRENGTH_REFERENCE_MASS_KG) ** (2 / 3)
+    row.update(default_rom_deg(gender))
+    row["strength_index"] = default_strength_index(mass, gender)
     row.update(overrides)
     return row
 

@@ -7,7 +7,7 @@
   such as ``markers_latent_vids`` are never unpickled: only the numeric keys we need are read,
   so the files load with ``allow_pickle=False``.
 
-Both become one :class:`~ergorl.data.records.BodyMotion`.
+Both become one :class:`~ergorl.smpl.motion.BodyMotion`.
 """
 
 from __future__ import annotations
@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from ergorl.errors import DataFormatError
-from ergorl.data.records import BodyMotion
+from ergorl.smpl.motion import BodyMotion
 
 log = logging.getLogger(__name__)
 

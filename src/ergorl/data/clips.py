@@ -18,12 +18,13 @@ import numpy as np
 import pandas as pd
 from tqdm import tqdm
 
-from ergorl.body.smpl import SmplBodyModels
+from ergorl.smpl.model import SmplBodyModels
 from ergorl.data.amass import load_amass
 from ergorl.data.babel import BabelSequence, load_babel, resolve_feat_p
 from ergorl.data.resample import resample_motion
 from ergorl.data.selection import categories_from_config, frame_actions, frame_mask, select_windows
 from ergorl.errors import DataFormatError, ErgoRLError
+from ergorl.rates import CONTROL_FPS
 
 log = logging.getLogger(__name__)
 
@@ -33,7 +34,6 @@ DURATION_MISMATCH_S = 0.5  # warn when BABEL's dur and the AMASS file disagree b
 
 @dataclass(frozen=True)
 class ClipSettings:
-    fps: float = 30.0
     clip_frames: int = 240
     stride_frames: int = 60
     min_coverage: float = 0.5
@@ -68,11 +68,11 @@ def _too_short_reasons(seq: BabelSequence, categories, n_frames: int, settings: 
     """Why matched label runs gave no clip (logged, listed in skipped.tsv)."""
     reasons = []
     for category in categories:
-        mask = frame_mask(seq.labels, category.match, n_frames, settings.fps)
+        mask = frame_mask(seq.labels, category.match, n_frames, CONTROL_FPS)
         if mask.any():
             reasons.append(
-                f"{category.name}: {mask.sum() / settings.fps:.1f} s of matching labels in a "
-                f"{n_frames / settings.fps:.1f} s sequence give no {settings.clip_frames}-frame window "
+                f"{category.name}: {mask.sum() / CONTROL_FPS:.1f} s of matching labels in a "
+                f"{n_frames / CONTROL_FPS:.1f} s sequence give no {settings.clip_frames}-frame window "
                 f"with coverage >= {settings.min_coverage}"
             )
     return reasons
@@ -129,8 +129,8 @@ def _clips_of_sequence(seq, amass_root, models, categories, settings, data_dir, 
     motion = load_amass(path)
     if abs(motion.duration_s - seq.dur) > DURATION_MISMATCH_S:
         log.warning("%s: BABEL dur %.2f s but the file lasts %.2f s", path, seq.dur, motion.duration_s)
-    motion30 = resample_motion(motion, settings.fps)
-    windows = select_windows(seq.labels, categories, motion30.n_frames, settings.fps,
+    motion30 = resample_motion(motion, CONTROL_FPS)
+    windows = select_windows(seq.labels, categories, motion30.n_frames, CONTROL_FPS,
                              settings.clip_frames, settings.stride_frames, settings.min_coverage)
     if not windows:
         for reason in _too_short_reasons(seq, categories, motion30.n_frames, settings):
@@ -138,7 +138,7 @@ def _clips_of_sequence(seq, amass_root, models, categories, settings, data_dir, 
             skipped.append(Skipped(seq.sid, seq.feat_p, "segment", reason))
         return []
     joints = models.joints(motion30)
-    actions = frame_actions(seq.labels, motion30.n_frames, settings.fps)
+    actions = frame_actions(seq.labels, motion30.n_frames, CONTROL_FPS)
     subject_id = subject_id_from_feat_p(seq.feat_p)
     rows = []
     for window in windows:
@@ -148,13 +148,13 @@ def _clips_of_sequence(seq, amass_root, models, categories, settings, data_dir, 
         np.savez(
             clip_path,
             root_orient=motion30.root_orient[sl], pose_body=motion30.pose_body[sl], trans=motion30.trans[sl],
-            joints=joints[sl], betas=motion30.betas, gender=np.array(motion30.gender), fps=np.array(settings.fps),
+            joints=joints[sl], betas=motion30.betas, gender=np.array(motion30.gender), fps=np.array(CONTROL_FPS),
             frame_actions=actions[sl], category=np.array(window.category),
         )
         rows.append({
             "clip_id": clip_id, "subject_id": subject_id, "category": window.category, "source": seq.feat_p,
             "split": seq.split, "start_frame": window.start_frame, "n_frames": settings.clip_frames,
-            "fps": settings.fps, "coverage": window.coverage, "gender": motion.gender, "flavour": motion.flavour,
+            "fps": CONTROL_FPS, "coverage": window.coverage, "gender": motion.gender, "flavour": motion.flavour,
             "source_fps": motion.fps, "babel_sid": seq.sid, "amass_path": str(path), "path": str(clip_path),
         })
     return rows

@@ -10,7 +10,8 @@ from __future__ import annotations
 import numpy as np
 from scipy.spatial.transform import Rotation, Slerp
 
-from ergorl.data.records import BodyMotion
+from ergorl.rates import CONTROL_FPS
+from ergorl.smpl.motion import BodyMotion
 
 _TIME_EPS = 1e-9
 
@@ -41,7 +42,7 @@ def interpolate_linear(values: np.ndarray, source_fps: float, times: np.ndarray)
     return np.stack([np.interp(times, source_times, values[:, d]) for d in range(values.shape[1])], axis=1)
 
 
-def resample_motion(motion: BodyMotion, target_fps: float = 30.0) -> BodyMotion:
+def resample_motion(motion: BodyMotion, target_fps: float = CONTROL_FPS) -> BodyMotion:
     """Resample ``motion`` to ``target_fps``; returns a new record (``fps = target_fps``)."""
     if np.isclose(motion.fps, target_fps):
         return motion

@@ -37,11 +37,11 @@ from typing import Any
 
 import numpy as np
 
+from ergorl.rates import CONTROL_DT_S
 from ergorl.risk import reba
 from ergorl.risk.posture import CUE_INDEX, CUE_NAMES, posture_cues
 from ergorl.sim.humanoid import JOINT_NAMES
 
-CONTROL_DT_S = 1.0 / 30.0
 SCENE_KINDS: tuple[str, ...] = ("corridor_corner", "low_clearance", "target_region")
 SUBJECT_FIELDS: tuple[str, ...] = ("stature_m", "mass_kg", "bmi", "strength_index", "rom_trunk_flexion_deg",
                                    "rom_shoulder_flexion_deg", "rom_knee_flexion_deg")

@@ -44,7 +44,8 @@ from typing import Any, Protocol
 import mujoco
 import numpy as np
 
-from ergorl.sim.humanoid import CONTROL_SUBSTEPS, FOOT_BODIES, KEY_SITES
+from ergorl.rates import CONTROL_SUBSTEPS
+from ergorl.sim.humanoid import FOOT_BODIES, KEY_SITES
 from ergorl.sim.lumbar import LumbarLoad
 from ergorl.sim.safety import (
     DIVERGED_READING, PHYSICS_DIVERGENCE, ROOT_BODY, SafetyLimits, SafetyMonitor, reference_static_support,

@@ -30,6 +30,8 @@ from dataclasses import dataclass
 from types import MappingProxyType
 from collections.abc import Mapping
 
+from ergorl.body.norms import default_strength_index
+
 JOINT_GROUPS: tuple[str, ...] = ("abdomen", "neck", "shoulder", "elbow", "hip", "knee", "ankle")
 
 
@@ -92,19 +94,17 @@ DEFAULT_GAIN_SET = "ase"
 DEFAULT_STIFFNESS = 3.0
 DEFAULT_DAMPING = 1.0
 
-# Strength index (1.0 = reference male of 75 kg) follows ergorl.body.subjects: sex factor times
+# Strength index (1.0 = reference male of 75 kg) follows ergorl.body.norms: sex factor times
 # (mass / 75 kg)^(2/3) (muscle cross-section ~ mass^(2/3)). The reference body (48.9 kg, a male
 # CMU-mocap humanoid) is taken as a male of its mass: (48.9 / 75)^(2/3) = 0.752.
-STRENGTH_REFERENCE_MASS_KG = 75.0
-STRENGTH_MASS_EXPONENT = 2.0 / 3.0
 # Bounds of the strength modulation, so that a very weak or strong index cannot make the body
 # unable to stand or give it torque limits far above the base set's proportions.
 STRENGTH_MODULATION_BOUNDS = (0.5, 1.5)
 
 
 def expected_strength_index(mass_kg: float) -> float:
-    """Strength index of a male of this mass (the allometric norm of ergorl.body.subjects)."""
-    return (mass_kg / STRENGTH_REFERENCE_MASS_KG) ** STRENGTH_MASS_EXPONENT
+    """Strength index of a male of this mass (the allometric norm of ergorl.body.norms)."""
+    return default_strength_index(mass_kg, "male")
 
 
 def strength_modulation(strength_index: float | None, mass_kg: float) -> float:
@@ -114,7 +114,7 @@ def strength_modulation(strength_index: float | None, mass_kg: float) -> float:
     to what a reference-proportioned (male) body of the same mass would have:
     ``sigma = (s / s_ref) / (m / m_ref)^(2/3) = s / expected_strength_index(m)``. Without
     this normalisation mass would be counted twice. With the default indices of
-    ergorl.body.subjects, sigma is the sex factor (male 1.0, neutral 0.83, female 0.67).
+    ergorl.body.norms, sigma is the sex factor (male 1.0, neutral 0.83, female 0.67).
     ``None`` (no index) gives 1.
     """
     if strength_index is None:

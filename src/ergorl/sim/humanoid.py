@@ -70,7 +70,9 @@ from xml.etree import ElementTree
 import mujoco
 import numpy as np
 
+from ergorl.body.norms import default_rom_deg, default_strength_index
 from ergorl.errors import ConfigError
+from ergorl.rates import CONTROL_SUBSTEPS, PHYSICS_TIMESTEP_S
 from ergorl.sim.gains import (
     DEFAULT_DAMPING, DEFAULT_GAIN_SET, DEFAULT_STIFFNESS, UNIT_SCALE, GainScale, JointGains, gain_set,
     strength_modulation,
@@ -82,8 +84,6 @@ Vec3 = tuple[float, float, float]
 Subject = Mapping[str, Any]  # numbers (metres, kg, degrees) plus an optional "gender" string
 
 # ----------------------------------------------------------------------------- simulation options
-TIMESTEP_S = 1.0 / 120.0  # IsaacGymEnvs HumanoidAMP physics step (humanoid.md section 2)
-CONTROL_SUBSTEPS = 4  # physics steps per 30 Hz action
 GRAVITY: Vec3 = (0.0, 0.0, -9.81)
 CONDIM = 3
 GEOM_FRICTION: Vec3 = (1.0, 0.005, 0.0001)  # MuJoCo default sliding/torsional/rolling
@@ -109,7 +109,7 @@ FOOT_BODIES: tuple[str, ...] = ("right_foot", "left_foot")
 # ----------------------------------------------------------------------------- segment lengths
 REFERENCE_STATURE_M = 1.611  # measured, humanoid.md section 1a
 # Joint-centre lengths / stature of the SMPL neutral average skeleton (the published rest
-# offsets in ergorl.body.smpl_standin, 1.703 m body).
+# offsets in ergorl.embedded.smpl_standin, 1.703 m body).
 SMPL_LENGTH_FRACTIONS: Mapping[str, float] = MappingProxyType({
     "trunk": 0.3320, "neck_head": 0.0600, "shoulder_width": 0.2297, "upper_arm": 0.1526,
     "forearm": 0.1570, "hand": 0.0526, "hip_width": 0.0699, "thigh": 0.2276, "shank": 0.2498,
@@ -505,7 +505,7 @@ def _new_spec() -> mujoco.MjSpec:
     spec = mujoco.MjSpec()
     spec.modelname = "ergorl_amp_humanoid"
     spec.compiler.degree = False  # every angle in this spec is in radians
-    spec.option.timestep = TIMESTEP_S
+    spec.option.timestep = PHYSICS_TIMESTEP_S
     spec.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
     spec.option.gravity = GRAVITY
     # mj_inverse consistent with the implicit integrator (humanoid.md section 5).
@@ -665,17 +665,15 @@ def synthetic_subject(stature_m: float, mass_kg: float, gender: str = "neutral")
     landmark) times a joint-centre factor that turns them into SMPL joint-centre lengths,
     calibrated on the SMPL neutral average skeleton (factor = SMPL fraction / D&C fraction; e.g.
     thigh 0.245 -> 0.228 of stature). ROM: AAOS norms times the sex factor and strength: sex
-    factor times (mass / 75 kg)^(2/3), both from ergorl.body.subjects.
+    factor times (mass / 75 kg)^(2/3), both from ergorl.body.norms.
     """
-    from ergorl.body.subjects import ROM_NORMS_DEG, ROM_SEX_FACTOR, STRENGTH_SEX_FACTOR  # torch-heavy import
-
     row: dict[str, Any] = {"stature_m": stature_m, "mass_kg": mass_kg, "gender": gender}
     for segment in SEGMENTS:
         joint_centre_factor = SMPL_LENGTH_FRACTIONS[segment] / DRILLIS_CONTINI_FRACTIONS[segment]
         row[LENGTH_COLUMNS[segment]] = DRILLIS_CONTINI_FRACTIONS[segment] * joint_centre_factor * stature_m
     row["leg_length_m"] = row["thigh_m"] + row["shank_m"]
-    row.update({column: norm * ROM_SEX_FACTOR[gender] for column, norm in ROM_NORMS_DEG.items()})
-    row["strength_index"] = STRENGTH_SEX_FACTOR[gender] * (mass_kg / 75.0) ** (2.0 / 3.0)
+    row.update(default_rom_deg(gender))
+    row["strength_index"] = default_strength_index(mass_kg, gender)
     return row
 
 

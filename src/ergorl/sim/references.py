@@ -14,7 +14,8 @@ from tqdm import tqdm
 from ergorl.data.clips import load_clip
 from ergorl.sim.gains import DEFAULT_DAMPING, DEFAULT_GAIN_SET, DEFAULT_STIFFNESS
 from ergorl.sim.humanoid import KEY_SITES, write_humanoid_xml
-from ergorl.sim.retarget import FPS, KEYPOINTS, hinge_ranges, ik_model, solve_clip
+from ergorl.rates import CONTROL_FPS
+from ergorl.sim.retarget import KEYPOINTS, hinge_ranges, ik_model, solve_clip
 from ergorl.sim.safety import static_support_frames
 
 log = logging.getLogger(__name__)
@@ -54,7 +55,7 @@ def _retarget_one(args: tuple[dict, str, float, str]) -> dict:
     np.savez(out_path, qpos=result.qpos, qvel=result.qvel, key_positions=result.key_positions, static_support=static,
              key_names=np.array(KEY_SITES), keypoints=np.array(KEYPOINTS), targets=result.targets,
              achieved=result.achieved, phase_labels=clip.frame_actions, phase_index=phase_indices(clip.frame_actions),
-             fps=np.array(FPS), category=np.array(clip.category))
+             fps=np.array(CONTROL_FPS), category=np.array(clip.category))
     return {
         "clip_id": row["clip_id"], "subject_id": row["subject_id"], "category": row["category"], "split": row["split"],
         "ik_err_mean_cm": float(errors.mean() * 100), "ik_err_max_cm": float(errors.max() * 100),

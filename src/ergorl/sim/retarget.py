@@ -29,12 +29,12 @@ import mink
 import mujoco
 import numpy as np
 
-from ergorl.body.skeleton import JOINT_INDEX as J
+from ergorl.rates import CONTROL_DT_S, CONTROL_FPS
+from ergorl.smpl.skeleton import JOINT_INDEX as J
 from ergorl.sim.humanoid import JOINT_NAMES, KEY_SITES, SOLE_GEOMS, stand_qpos
 
 log = logging.getLogger(__name__)
 
-FPS = 30.0
 SOLVER = "daqp"
 DAMPING = 1e-2
 FIRST_FRAME_ITERATIONS = 60
@@ -179,8 +179,8 @@ def solve_clip(model: mujoco.MjModel, joints: np.ndarray) -> RetargetResult:
             task.set_target(mink.SE3.from_rotation(mink.SO3.from_matrix(rotations[body][t])))
         posture.set_target(config.q.copy())
         for _ in range(FIRST_FRAME_ITERATIONS if t == 0 else ITERATIONS_PER_FRAME):
-            velocity = mink.solve_ik(config, tasks, 1.0 / FPS, SOLVER, damping=DAMPING, limits=limits)
-            config.integrate_inplace(velocity, 1.0 / FPS)
+            velocity = mink.solve_ik(config, tasks, CONTROL_DT_S, SOLVER, damping=DAMPING, limits=limits)
+            config.integrate_inplace(velocity, CONTROL_DT_S)
         qpos[t] = config.q
     return _finish(model, qpos, positions, heading)
 
@@ -210,7 +210,7 @@ def _finish(model: mujoco.MjModel, qpos: np.ndarray, targets: np.ndarray, headin
         mujoco.mj_kinematics(model, data)
         achieved[t] = data.site_xpos[site_ids]
         keys[t] = data.site_xpos[key_ids]
-    return RetargetResult(qpos=qpos, qvel=finite_difference_qvel(model, qpos, FPS), key_positions=keys,
+    return RetargetResult(qpos=qpos, qvel=finite_difference_qvel(model, qpos, CONTROL_FPS), key_positions=keys,
                           targets=targets, achieved=achieved, limit_clipped=clipped, heading_rad=heading,
                           floor_shift_m=shift)
 

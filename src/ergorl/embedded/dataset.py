@@ -24,12 +24,12 @@ import numpy as np
 import pandas as pd
 from tqdm import tqdm
 
-from ergorl.body.smpl import SmplBodyModels
+from ergorl.smpl.model import SmplBodyModels
 from ergorl.data.amass import save_amass
-from ergorl.body.subjects import STRENGTH_REFERENCE_MASS_KG, STRENGTH_SEX_FACTOR
+from ergorl.body.norms import ROM_NORMS_DEG, default_strength_index
 from ergorl.data.babel import RENAMED_DATASETS, stageii_name
 from ergorl.data.clips import subject_id_from_feat_p
-from ergorl.data.synthetic.motions import ACTIVITIES, DISTRACTORS, GeneratedMotion, SubjectHabits, generate_sequence
+from ergorl.embedded.motions import ACTIVITIES, DISTRACTORS, GeneratedMotion, SubjectHabits, generate_sequence
 
 log = logging.getLogger(__name__)
 
@@ -227,12 +227,12 @@ def write_embedded_dataset(amass_root: str | Path, babel_dir: str | Path, overri
     for subject in subjects:
         stature = models.rest_body(subject.betas, subject.gender).stature_m
         mass = subject.bmi * stature**2
-        strength = STRENGTH_SEX_FACTOR[subject.gender] * (mass / STRENGTH_REFERENCE_MASS_KG) ** (2 / 3)
+        strength = default_strength_index(mass, subject.gender)
         overrides.append({"subject_id": subject.subject_id, "mass_kg": round(mass, 2),
                           "strength_index": round(subject.strength_factor * strength, 3),
-                          "rom_trunk_flexion_deg": round(80.0 * subject.rom_factor, 1),
-                          "rom_shoulder_flexion_deg": round(180.0 * min(1.0, subject.rom_factor + 0.05), 1),
-                          "rom_knee_flexion_deg": round(135.0 * min(1.0, subject.rom_factor + 0.1), 1)})
+                          "rom_trunk_flexion_deg": round(ROM_NORMS_DEG["rom_trunk_flexion_deg"] * subject.rom_factor, 1),
+                          "rom_shoulder_flexion_deg": round(ROM_NORMS_DEG["rom_shoulder_flexion_deg"] * min(1.0, subject.rom_factor + 0.05), 1),
+                          "rom_knee_flexion_deg": round(ROM_NORMS_DEG["rom_knee_flexion_deg"] * min(1.0, subject.rom_factor + 0.1), 1)})
     # A BABEL entry whose AMASS file the user does not have: skipped with a reason, never fatal.
     ghost = f"{DATASETS[0]}/{DATASETS[0]}/S99/S99 missing 01_poses.npz"
     babel["train"][MISSING_FILE_SID] = babel_entry(int(MISSING_FILE_SID), ghost, "walk_turn", motion, True, rng)

@@ -16,9 +16,9 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from ergorl.body.skeleton import N_SMPL_JOINTS, SMPL_JOINT_NAMES, SMPL_PARENTS  # noqa: F401 (re-exported)
+from ergorl.smpl.skeleton import N_SMPL_JOINTS, SMPL_JOINT_NAMES, SMPL_PARENTS  # noqa: F401 (re-exported)
 from ergorl.errors import BodyModelError, DataFormatError
-from ergorl.data.records import BodyMotion
+from ergorl.smpl.motion import BodyMotion
 
 log = logging.getLogger(__name__)
 

@@ -41,7 +41,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ergorl.body.skeleton import SMPL_JOINT_NAMES, SMPL_PARENTS
+from ergorl.smpl.skeleton import SMPL_JOINT_NAMES, SMPL_PARENTS
 
 log = logging.getLogger(__name__)
 

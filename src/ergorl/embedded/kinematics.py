@@ -2,7 +2,7 @@
 
 Conventions (those of SMPL / smplx and AMASS):
 
-* joints, parents and names are SMPL's 24-joint tree (:mod:`ergorl.body.skeleton`);
+* joints, parents and names are SMPL's 24-joint tree (:mod:`ergorl.smpl.skeleton`);
 * the canonical (rest) frame is y-up, facing +z, the subject's left is +x; the rest pose is a
   T-pose and every joint's local frame is aligned with the canonical frame in the rest pose;
 * a pose is one local rotation per joint (axis-angle or matrix) relative to the parent frame;
@@ -24,7 +24,7 @@ from functools import cached_property
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from ergorl.body.skeleton import JOINT_INDEX, N_SMPL_JOINTS, SMPL_JOINT_NAMES, SMPL_PARENTS
+from ergorl.smpl.skeleton import JOINT_INDEX, N_SMPL_JOINTS, SMPL_JOINT_NAMES, SMPL_PARENTS
 
 __all__ = [
     "JOINT_INDEX", "SMPL_JOINT_NAMES", "SMPL_PARENTS", "N_SMPL_JOINTS", "NUM_BODY_JOINTS", "SIDES",

@@ -47,7 +47,7 @@ from scipy.ndimage import minimum_filter1d
 from scipy.optimize import brentq
 from scipy.special import logsumexp
 
-from ergorl.data.synthetic import kinematics as kin
+from ergorl.embedded import kinematics as kin
 
 log = logging.getLogger(__name__)
 
