@@ -5,6 +5,9 @@ loading the SMPL layer. README, "Subject descriptors", gives the sources.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
+from types import MappingProxyType
+
 # AAOS norms (degrees; ../shared/reference/ergonomics.md 6.4).
 ROM_NORMS_DEG: dict[str, float] = {
     "rom_trunk_flexion_deg": 80.0, "rom_trunk_extension_deg": 25.0, "rom_trunk_lateral_deg": 35.0,
@@ -24,6 +27,14 @@ ROM_MAX_DEG: dict[str, float] = {"rom_shoulder_flexion_deg": 180.0, "rom_shoulde
 STRENGTH_REFERENCE_MASS_KG = 75.0
 STRENGTH_MASS_EXPONENT = 2.0 / 3.0
 STRENGTH_SEX_FACTOR: dict[str, float] = {"male": 1.0, "female": 0.67, "neutral": 0.83}
+
+# de Leva (1996) Table 4 mass % (reference/ergonomics.md 6.2); normalised to sum 1 when used.
+DE_LEVA_MASS_PERCENT: Mapping[str, Mapping[str, float]] = MappingProxyType({
+    "male": MappingProxyType({"head": 6.94, "trunk": 43.46, "upper_arm": 2.71, "forearm": 1.62,
+                              "hand": 0.61, "thigh": 14.16, "shank": 4.33, "foot": 1.37}),
+    "female": MappingProxyType({"head": 6.68, "trunk": 42.57, "upper_arm": 2.55, "forearm": 1.38,
+                                "hand": 0.56, "thigh": 14.78, "shank": 4.81, "foot": 1.29}),
+})
 
 
 def default_rom_deg(gender: str) -> dict[str, float]:

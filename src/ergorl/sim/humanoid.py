@@ -70,7 +70,7 @@ from xml.etree import ElementTree
 import mujoco
 import numpy as np
 
-from ergorl.body.norms import default_rom_deg, default_strength_index
+from ergorl.body.norms import DE_LEVA_MASS_PERCENT, default_rom_deg, default_strength_index
 from ergorl.errors import ConfigError
 from ergorl.rates import CONTROL_SUBSTEPS, PHYSICS_TIMESTEP_S
 from ergorl.sim.gains import (
@@ -151,13 +151,6 @@ DRILLIS_CONTINI_FRACTIONS: Mapping[str, float] = MappingProxyType({
 })
 
 # ------------------------------------------------------------------------------------ masses
-# de Leva (1996) Table 4 mass % (ergonomics.md 6.2); normalised to sum 1 when used.
-DE_LEVA_MASS_PERCENT: Mapping[str, Mapping[str, float]] = MappingProxyType({
-    "male": MappingProxyType({"head": 6.94, "trunk": 43.46, "upper_arm": 2.71, "forearm": 1.62,
-                              "hand": 0.61, "thigh": 14.16, "shank": 4.33, "foot": 1.37}),
-    "female": MappingProxyType({"head": 6.68, "trunk": 42.57, "upper_arm": 2.55, "forearm": 1.38,
-                                "hand": 0.56, "thigh": 14.78, "shank": 4.81, "foot": 1.29}),
-})
 # Winter (2009) Table 4.1 trunk parts (fractions of body weight): thorax 0.216, abdomen 0.139,
 # pelvis 0.142. The humanoid's abdomen joint sits mid-abdomen, so half the abdomen goes each way.
 _WINTER_PELVIS, _WINTER_ABDOMEN, _WINTER_THORAX = 0.142, 0.139, 0.216
