@@ -22,7 +22,6 @@ embedded:                    # the generated stand-in dataset (used only where t
   val_fraction: 0.2          # share of sequences in BABEL val.json
 
 clips:
-  fps: 30.0
   clip_frames: 240           # 8 s at 30 Hz (the episode horizon)
   stride_frames: 60          # window start every 2 s
   min_coverage: 0.5          # fraction of a window's frames its category's labels must cover
@@ -57,7 +56,6 @@ humanoid:                    # per-subject MuJoCo bodies (PD gains fixed across 
   damping: 1.0               # x kd of the base set (joint damping is not torque-clamped)
 
 scenes:                      # construction-like layouts built around each reference clip
-  per_clip: 3                # randomised scenes (episodes) per clip for reference_rollouts
   payload_kg: [5.0, 15.0]    # virtual payload at the hands (constant downward force)
   corridor_width_m: [1.0, 1.6]
   turn_jitter_deg: 5.0       # random change of the corridor's second leg
@@ -74,6 +72,9 @@ safety:                      # hard terminations
   com_outside_grace_s: 0.5   # COM may leave the support polygon this long (e.g. a step)
   support_lost_grace_s: 0.5  # no foot on the floor for longer than this = support lost
   support_buffer_m: 0.01
+
+rto:                         # the reference-tracking baseline (zero residual), rule reference_rollouts
+  episodes_per_clip: 3       # randomised scenes (episodes) per clip
 
 risk:                        # rule-based risk, diffusion teacher, calibration, student (README, "Risk")
   window_frames: 32          # H: control steps per window (the policy's history length)

@@ -10,8 +10,8 @@ embedded:
   val_fraction: 0.25
 clips:
   stride_frames: 120
-scenes:
-  per_clip: 2
+rto:
+  episodes_per_clip: 2
 risk:
   windows:
     episodes_per_clip: 8

@@ -17,7 +17,7 @@ import torch
 
 from ergorl.risk.evaluation import median_seconds
 from ergorl.risk.models import load_student, load_teacher
-from ergorl.risk.training import load_windows
+from ergorl.risk.training import load_windows, windows_spec
 
 
 def main() -> None:
@@ -29,9 +29,10 @@ def main() -> None:
     parser.add_argument("--threads", type=int, default=1)
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
-    teacher = load_teacher(args.results / "teacher.pt")
-    student = load_student(args.results / "student.pt")
     windows = load_windows(args.results / "windows.npz")
+    spec = windows_spec(windows)
+    teacher = load_teacher(args.results / "teacher.pt", spec)
+    student = load_student(args.results / "student.pt", spec)
     x = windows["X"][windows["split"] == "val"]
     print(f"{'envs':>6} {'teacher S=' + str(args.samples) + ' ms':>16} {'student ms':>11} {'ratio':>8}")
     for n in args.envs:

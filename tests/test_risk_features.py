@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import mujoco
@@ -97,6 +98,8 @@ def block_of(model: mujoco.MjModel, poses: list[np.ndarray], compression_n: floa
                         flexion_moment_nm=np.full(n, 20.0), axial_force_n=np.full(n, 400.0), com_margin_m=np.full(n, 0.05))
 
 
+SPEC = F.FeatureSpec(window_frames=32, stride=8, coupling=0, control_dt_s=1 / 30, tail_threshold=0.8,
+                     lumbar_action_limit_n=3400.0, lumbar_limit_n=6400.0)
 SUBJECT = {"stature_m": 1.75, "mass_kg": 75.0, "bmi": 24.5, "strength_index": 1.0, "rom_trunk_flexion_deg": 80.0,
            "rom_shoulder_flexion_deg": 180.0, "rom_knee_flexion_deg": 135.0, "gender": "male"}
 
@@ -104,7 +107,7 @@ SUBJECT = {"stature_m": 1.75, "mass_kg": 75.0, "bmi": 24.5, "strength_index": 1.
 def test_window_features_layout_and_rule_target(model):
     standing = block_of(model, [pose(model)] * 32)
     context = F.EpisodeContext(payload_kg=0.0, scene_kind="target_region", subject=SUBJECT)
-    risk = F.window_features(standing, context)
+    risk = F.window_features(standing, context, SPEC)
     assert risk.features.shape == (F.N_FEATURES,) and len(F.FEATURE_NAMES) == F.N_FEATURES
     assert np.isfinite(risk.features).all()
     blocks = F.FEATURE_BLOCKS
@@ -118,27 +121,58 @@ def test_window_features_layout_and_rule_target(model):
 def test_rule_risk_rises_with_stoop_payload_and_lumbar_load(model):
     context = F.EpisodeContext(payload_kg=12.0, scene_kind="target_region", subject=SUBJECT)
     stoop = [pose(model, {"abdomen_y": 45.0, "right_knee": 40.0, "left_knee": 40.0}, root_pitch_deg=40.0)] * 32
-    light = F.window_features(block_of(model, stoop, 2000.0), context)
-    heavy = F.window_features(block_of(model, stoop, 7000.0), context)
-    standing = F.window_features(block_of(model, [pose(model)] * 32), context)
+    light = F.window_features(block_of(model, stoop, 2000.0), context, SPEC)
+    heavy = F.window_features(block_of(model, stoop, 7000.0), context, SPEC)
+    standing = F.window_features(block_of(model, [pose(model)] * 32), context, SPEC)
     assert standing.rule_risk < light.rule_risk
     assert heavy.rule_risk == pytest.approx(min(light.rule_risk + 2.0, 15.0), abs=0.01)  # both lumbar points
-    assert F.lumbar_points(np.array([0.0, 3400.0, 5000.0, 9000.0])) == pytest.approx([0.0, 0.5, 1.0, 2.0], abs=1e-3)
+    assert F.lumbar_points(np.array([0.0, 3400.0, 5000.0, 9000.0]), SPEC) == pytest.approx([0.0, 0.5, 1.0, 2.0], abs=1e-3)
 
 
 def test_activity_counts_a_rapid_large_trunk_change(model):
     context = F.EpisodeContext(payload_kg=0.0, scene_kind="low_clearance", subject=SUBJECT)
-    still = F.window_features(block_of(model, [pose(model, root_pitch_deg=40.0)] * 32), context)
+    still = F.window_features(block_of(model, [pose(model, root_pitch_deg=40.0)] * 32), context, SPEC)
     moving = [pose(model, root_pitch_deg=p) for p in np.linspace(0.0, 40.0, 32)]
-    rapid = F.window_features(block_of(model, moving), context)
+    rapid = F.window_features(block_of(model, moving), context, SPEC)
     named_still, named_rapid = dict(zip(F.FEATURE_NAMES, still.features)), dict(zip(F.FEATURE_NAMES, rapid.features))
     assert named_still["activity"] == 0.0 and named_rapid["activity"] == 1.0
     assert rapid.rule_reba == still.rule_reba + 1
 
 
+def test_the_lumbar_limits_come_from_the_spec():
+    """safety.lumbar_* move the rule risk's lumbar points as they move the terminations."""
+    lowered = dataclasses.replace(SPEC, lumbar_action_limit_n=2000.0, lumbar_limit_n=3000.0)
+    assert F.lumbar_points(np.array([2000.0, 2500.0, 3000.0, 5000.0]), lowered) == pytest.approx(
+        [0.5, 1.0, 1.5, 2.0], abs=1e-3)
+    assert F.rule_risk(5.0, 4000.0, lowered) == pytest.approx(7.0, abs=1e-3)
+    assert F.rule_risk(5.0, 4000.0, SPEC) == pytest.approx(6.0, abs=0.01)
+
+
+def test_window_length_must_match_the_spec(model):
+    context = F.EpisodeContext(0.0, "target_region", SUBJECT)
+    with pytest.raises(ValueError, match="32 frames"):
+        F.window_features(block_of(model, [pose(model)] * 16), context, SPEC)
+
+
+def test_feature_spec_round_trip_and_mismatch_by_name():
+    config = {"risk": {"window_frames": 32, "coupling": 1, "tail_threshold": 0.8, "windows": {"stride": 8}},
+              "safety": {"lumbar_action_limit_n": 3400.0, "lumbar_limit_n": 6400.0}}
+    spec = F.FeatureSpec.from_config(config)
+    assert spec == dataclasses.replace(SPEC, coupling=1) and F.FeatureSpec.from_json(spec.to_json()) == spec
+    other = dataclasses.replace(spec, window_frames=16, tail_threshold=0.7)
+    with pytest.raises(F.FeatureSpecMismatch, match=r"window_frames: 16 in the file, 32 expected.*tail_threshold"):
+        spec.require(other, "student.pt")
+    renamed = dataclasses.replace(spec, feature_names=spec.feature_names[:-1] + ("sex",))
+    with pytest.raises(F.FeatureSpecMismatch, match=r"feature_names: .*new \['sex'\].*missing \['sex_code'\]"):
+        spec.require(renamed, "teacher.pt")
+    spec.require(F.FeatureSpec.from_dict(spec.to_dict()), "same")  # no error
+    with pytest.raises(F.FeatureSpecMismatch, match="older version"):
+        F.FeatureSpec.from_dict({"window_frames": 32}, "old.pt")
+
+
 def test_unknown_scene_kind_is_refused(model):
     with pytest.raises(ValueError, match="scene kind"):
-        F.window_features(block_of(model, [pose(model)] * 4), F.EpisodeContext(0.0, "kitchen", SUBJECT))
+        F.window_features(block_of(model, [pose(model)] * 32), F.EpisodeContext(0.0, "kitchen", SUBJECT), SPEC)
 
 
 def test_unit_scale_round_trip():
@@ -170,6 +204,6 @@ def test_walking_counts_as_bilateral_support(model):
     walking = F.FrameBlock(**{**block.arrays(), "feet_on_floor": feet})
     one_leg = F.FrameBlock(**{**block.arrays(), "feet_on_floor": np.tile([True, False], (32, 1))})
     names = list(F.FEATURE_NAMES)
-    assert F.window_features(walking, context).features[names.index("bilateral_support_last")] == 1.0
-    assert F.window_features(one_leg, context).features[names.index("bilateral_support_last")] == 0.0
-    assert F.window_features(walking, context).rule_reba == 3 and F.window_features(one_leg, context).rule_reba == 4
+    assert F.window_features(walking, context, SPEC).features[names.index("bilateral_support_last")] == 1.0
+    assert F.window_features(one_leg, context, SPEC).features[names.index("bilateral_support_last")] == 0.0
+    assert F.window_features(walking, context, SPEC).rule_reba == 3 and F.window_features(one_leg, context, SPEC).rule_reba == 4

@@ -9,10 +9,12 @@ import pytest
 import torch
 
 from ergorl.risk.evaluation import r2_score
-from ergorl.risk.features import to_unit
+from ergorl.risk.features import FeatureSpec, FeatureSpecMismatch, to_unit
 from ergorl.risk.models import Calibration, RiskTeacher, load_student, load_teacher
 from ergorl.risk.training import calibrate_teacher, distill_student, train_teacher
 
+SPEC = FeatureSpec(window_frames=32, stride=8, coupling=1, control_dt_s=1 / 30, tail_threshold=0.8,
+                   lumbar_action_limit_n=3400.0, lumbar_limit_n=6400.0, feature_names=tuple(f"x{i}" for i in range(5)))
 TEACHER = {"hidden": 64, "layers": 2, "diffusion_steps": 40, "epochs": 150, "batch_size": 128, "lr": 3e-3,
            "label_noise_reba": 0.0}
 STUDENT = {"hidden": 32, "layers": 2, "epochs": 80, "lr": 5e-3}
@@ -26,7 +28,7 @@ def synthetic_windows(path, n: int = 1600, seed: int = 0) -> dict[str, np.ndarra
     risk = np.clip(7.0 + 3.0 * x[:, 0] + sd * rng.normal(size=n), 1, 15)
     split = np.where(np.arange(n) % 4 == 0, "val", "train")
     arrays = {"X": x, "rule_risk": risk, "rule_u": to_unit(risk), "split": split, "clean_u": to_unit(7.0 + 3.0 * x[:, 0]),
-              "sd": sd}
+              "sd": sd, "feature_spec": np.array(SPEC.to_json())}
     np.savez(path, **arrays)
     return arrays
 
@@ -35,7 +37,7 @@ def synthetic_windows(path, n: int = 1600, seed: int = 0) -> dict[str, np.ndarra
 def trained(tmp_path_factory):
     d = tmp_path_factory.mktemp("risk")
     windows = synthetic_windows(d / "windows.npz")
-    history = train_teacher(d / "windows.npz", d / "teacher.pt", TEACHER, seed=0, tail_threshold=0.8)
+    history = train_teacher(d / "windows.npz", d / "teacher.pt", TEACHER, seed=0)
     calibrate_teacher(d / "teacher.pt", d / "windows.npz", d / "calibration.json", samples=4, seed=0)
     distill_student(d / "teacher.pt", d / "calibration.json", d / "windows.npz", d / "student.pt", d / "targets.npz",
                     samples=8, config=STUDENT, seed=0)
@@ -45,7 +47,7 @@ def trained(tmp_path_factory):
 def test_teacher_learns_the_conditional_distribution(trained):
     d, w, history = trained
     assert history["loss"][-1] < history["loss"][0]
-    teacher = load_teacher(d / "teacher.pt", calibration=None)  # raw REBA-like scale
+    teacher = load_teacher(d / "teacher.pt", SPEC, calibration=None)  # raw REBA-like scale
     val = w["split"] == "val"
     raw = teacher.sample_raw(w["X"][val], 32, torch.Generator().manual_seed(1))
     assert r2_score(raw.mean(1), 7.0 + 3.0 * w["X"][val, 0]) > 0.9
@@ -82,7 +84,7 @@ def test_calibration_recovers_a_known_monotone_map():
 
 def test_teacher_api_shapes_and_tail(trained):
     d, w, _ = trained
-    teacher = load_teacher(d / "teacher.pt")  # picks up calibration.json next to it
+    teacher = load_teacher(d / "teacher.pt", SPEC)  # picks up calibration.json next to it
     assert teacher.calibration is not None
     x = w["X"][:16]
     u = teacher.sample(x, 8)
@@ -98,21 +100,21 @@ def test_teacher_api_shapes_and_tail(trained):
 
 def test_sampling_is_seeded_and_ddim_works(trained):
     d, w, _ = trained
-    teacher = load_teacher(d / "teacher.pt")
+    teacher = load_teacher(d / "teacher.pt", SPEC)
     x = w["X"][:8]
     a = teacher.sample_raw(x, 4, torch.Generator().manual_seed(3))
     b = teacher.sample_raw(x, 4, torch.Generator().manual_seed(3))
     assert np.array_equal(a, b)
     teacher.config = type(teacher.config)(**{**teacher.config.__dict__, "sampler": "ddim", "ddim_steps": 10})
     ddim = teacher.sample_raw(x, 32, torch.Generator().manual_seed(3))
-    ddpm = load_teacher(d / "teacher.pt").sample_raw(x, 32, torch.Generator().manual_seed(3))
+    ddpm = load_teacher(d / "teacher.pt", SPEC).sample_raw(x, 32, torch.Generator().manual_seed(3))
     assert np.abs(ddim.mean(1) - ddpm.mean(1)).max() < 1.0  # same conditional mean, a few REBA tenths apart
 
 
 def test_student_matches_the_teacher_on_held_out_windows(trained):
     d, w, _ = trained
-    student = load_student(d / "student.pt")
-    teacher = load_teacher(d / "teacher.pt")
+    student = load_student(d / "student.pt", SPEC)
+    teacher = load_teacher(d / "teacher.pt", SPEC)
     val = w["split"] == "val"
     mu, rho = teacher.stats(w["X"][val], 64, torch.Generator().manual_seed(2))
     mu_hat, rho_hat = student.predict(w["X"][val])
@@ -125,8 +127,8 @@ def test_student_matches_the_teacher_on_held_out_windows(trained):
 
 def test_training_is_reproducible(trained, tmp_path):
     d, _, _ = trained
-    train_teacher(d / "windows.npz", tmp_path / "again.pt", {**TEACHER, "epochs": 3}, seed=0, tail_threshold=0.8)
-    train_teacher(d / "windows.npz", tmp_path / "again2.pt", {**TEACHER, "epochs": 3}, seed=0, tail_threshold=0.8)
+    train_teacher(d / "windows.npz", tmp_path / "again.pt", {**TEACHER, "epochs": 3}, seed=0)
+    train_teacher(d / "windows.npz", tmp_path / "again2.pt", {**TEACHER, "epochs": 3}, seed=0)
     a = torch.load(tmp_path / "again.pt", weights_only=True)["state_dict"]
     b = torch.load(tmp_path / "again2.pt", weights_only=True)["state_dict"]
     assert all(torch.equal(a[k], b[k]) for k in a)
@@ -135,13 +137,29 @@ def test_training_is_reproducible(trained, tmp_path):
 def test_bad_files_and_inputs_get_clear_errors(trained, tmp_path):
     d, _, _ = trained
     with pytest.raises(FileNotFoundError, match="risk rules"):
-        load_teacher(tmp_path / "missing.pt")
+        load_teacher(tmp_path / "missing.pt", SPEC)
     with pytest.raises(ValueError, match="not a risk student"):
-        load_student(d / "teacher.pt")
+        load_student(d / "teacher.pt", SPEC)
     with pytest.raises(ValueError, match=r"features must be \(batch, 5\)"):
-        load_student(d / "student.pt").predict(np.zeros((3, 4)))
+        load_student(d / "student.pt", SPEC).predict(np.zeros((3, 4)))
     with pytest.raises(FileNotFoundError, match="risk_windows"):
-        train_teacher(tmp_path / "none.npz", tmp_path / "t.pt", TEACHER, 0, 0.8)
+        train_teacher(tmp_path / "none.npz", tmp_path / "t.pt", TEACHER, 0)
+
+
+def test_models_record_their_feature_spec_and_refuse_another(trained):
+    d, _, _ = trained
+    assert load_student(d / "student.pt", None).spec == SPEC and load_teacher(d / "teacher.pt", None).spec == SPEC
+    other_h = FeatureSpec(**{**SPEC.to_dict(), "window_frames": 16})
+    with pytest.raises(FeatureSpecMismatch, match=r"student.pt.*window_frames: 32 in the file, 16 expected"):
+        load_student(d / "student.pt", other_h)
+    other_names = FeatureSpec(**{**SPEC.to_dict(), "feature_names": [f"y{i}" for i in range(5)]})
+    with pytest.raises(FeatureSpecMismatch, match=r"teacher.pt.*feature_names"):
+        load_teacher(d / "teacher.pt", other_names)
+    blob = torch.load(d / "student.pt", weights_only=True)
+    del blob["feature_spec"]
+    torch.save(blob, d / "old_student.pt")
+    with pytest.raises(FeatureSpecMismatch, match="older version"):
+        load_student(d / "old_student.pt", SPEC)
 
 
 def test_quantile_calibration_keeps_the_tail_isotonic_shrinks_it():

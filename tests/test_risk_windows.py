@@ -9,14 +9,16 @@ import pandas as pd
 import pytest
 
 from ergorl.risk.features import N_FEATURES
+from ergorl.risk.features import FeatureSpec
 from ergorl.risk.windows import WindowSettings, build_windows, collection_limits, smooth_residuals
 from ergorl.sim import humanoid as H
 from ergorl.sim.executor import reference_key_positions
 from ergorl.sim.safety import SafetyLimits
 from ergorl.sim.scenes import SceneSettings
 
-SETTINGS = WindowSettings(window_frames=16, episodes_per_clip=3, episode_steps=28, stride=4,
-                          residual_scale_rad=0.1, residual_knot_s=0.25)
+SETTINGS = WindowSettings(episodes_per_clip=3, episode_steps=28, residual_scale_rad=0.1, residual_knot_s=0.25)
+SPEC = FeatureSpec(window_frames=16, stride=4, coupling=1, control_dt_s=1 / 30, tail_threshold=0.8,
+                   lumbar_action_limit_n=3400.0, lumbar_limit_n=6400.0)
 
 
 def stoop_reference(model, frames: int = 240) -> dict[str, np.ndarray]:
@@ -46,8 +48,8 @@ def dataset(tmp_path_factory):
                  "path": str(d / "missing.npz")})
     index, subjects = pd.DataFrame(rows), pd.DataFrame([subject])
     settings = SceneSettings(payload_kg=(2.0, 4.0))
-    summary = build_windows(index, subjects, d / "humanoids", d / "w.npz", SETTINGS, settings, SafetyLimits(), seed=3)
-    again = build_windows(index, subjects, d / "humanoids", d / "w2.npz", SETTINGS, settings, SafetyLimits(), seed=3)
+    summary = build_windows(index, subjects, d / "humanoids", d / "w.npz", SETTINGS, SPEC, settings, SafetyLimits(), seed=3)
+    again = build_windows(index, subjects, d / "humanoids", d / "w2.npz", SETTINGS, SPEC, settings, SafetyLimits(), seed=3)
     return d, summary, again
 
 
@@ -104,10 +106,12 @@ def test_collection_keeps_overloaded_and_off_balance_states():
 
 def test_settings_are_checked():
     with pytest.raises(ValueError, match="episode_steps"):
-        WindowSettings(window_frames=32, episode_steps=16)
-    cfg = {"window_frames": 32, "coupling": 1, "windows": {"episodes_per_clip": 2, "episode_steps": 40, "stride": 8,
-                                                           "residual_scale_rad": 0.2, "residual_knot_s": 0.3}}
-    assert WindowSettings.from_config(cfg) == WindowSettings(32, 2, 40, 8, 0.2, 0.3, 1, "clip", 0.25)
+        build_windows(pd.DataFrame(), pd.DataFrame({"subject_id": []}), ".", "w.npz", WindowSettings(episode_steps=8),
+                      SPEC, SceneSettings(), SafetyLimits(), 0)
+    cfg = {"window_frames": 32, "coupling": 1, "split_by": "clip", "val_subject_fraction": 0.25,
+           "windows": {"episodes_per_clip": 2, "episode_steps": 40, "stride": 8, "residual_scale_rad": 0.2,
+                       "residual_knot_s": 0.3}}
+    assert WindowSettings.from_config(cfg) == WindowSettings(2, 40, 0.2, 0.3, "clip", 0.25)
 
 
 def test_window_ends_follow_the_stride():
@@ -122,7 +126,7 @@ def test_subjects_missing_from_the_table_are_named(tmp_path):
     index = pd.DataFrame([{"clip_id": "c", "subject_id": "ghost", "category": "reach", "split": "train", "path": "x"}])
     subjects = pd.DataFrame([{"subject_id": "S1", "stature_m": 1.7}])
     with pytest.raises(ValueError, match="ghost"):
-        build_windows(index, subjects, tmp_path, tmp_path / "w.npz", SETTINGS, SceneSettings(), SafetyLimits(), 0)
+        build_windows(index, subjects, tmp_path, tmp_path / "w.npz", SETTINGS, SPEC, SceneSettings(), SafetyLimits(), 0)
 
 
 def test_subject_split_holds_out_whole_workers():

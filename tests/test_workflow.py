@@ -54,7 +54,7 @@ def test_smoke_workflow_builds_everything(workdir):
     assert (retarget.limit_violations == 0).all() and retarget.ik_err_mean_cm.mean() < 3.0
     assert {f"{s}.xml" for s in subjects.subject_id} <= {p.name for p in (workdir / "results/humanoids").iterdir()}
     rto = pd.read_parquet(workdir / "results/rto/rollouts.parquet")
-    assert len(rto) == 2 * len(retarget)  # smoke: scenes.per_clip = 2
+    assert len(rto) == 2 * len(retarget)  # smoke: rto.episodes_per_clip = 2
     assert set(rto.scene) <= {"corridor_corner", "low_clearance", "target_region"}
     assert rto.payload_kg.between(5, 15).all()
     assert set(rto.termination_reason) <= {"none", "joint_limit", "lumbar_overload", "fall", "non_foot_contact",
@@ -71,8 +71,16 @@ def test_smoke_workflow_builds_everything(workdir):
     assert report["calibration"]["monotone"] and 0 <= report["calibration"]["min"] <= report["calibration"]["max"] <= 1
     assert report["teacher"]["mean_sample_std"] > 0 and report["val_windows"] > 0
     assert report["timing"]["envs_8"]["speedup"] > 10  # the full criterion (100x) is checked on the default
+    from ergorl.risk.features import FeatureSpec
     from ergorl.risk.models import load_student, load_teacher
-    teacher, student = load_teacher(workdir / "results/risk/teacher.pt"), load_student(workdir / "results/risk/student.pt")
+    from ergorl.risk.training import windows_spec
+    spec = windows_spec(dict(windows))
+    assert spec.window_frames == 32 and spec.coupling == 1 and spec.lumbar_limit_n == 6400.0
+    teacher = load_teacher(workdir / "results/risk/teacher.pt", spec)
+    student = load_student(workdir / "results/risk/student.pt", spec)
+    assert student.spec == teacher.spec == spec
+    with pytest.raises(Exception, match="window_frames"):
+        load_student(workdir / "results/risk/student.pt", FeatureSpec(**{**spec.to_dict(), "window_frames": 16}))
     x = windows["X"][:5]
     mu, rho = teacher.stats(x, 8)
     mu_hat, rho_hat = student.predict(x)

@@ -13,6 +13,7 @@ rule subjects:
         tsv="results/subjects/subjects.tsv",
     params:
         smpl_dir=smpl_dir(),
+        overrides=subject_overrides(),  # a switched or removed overrides file reruns the table
     log:
         "logs/body/subjects.log",
     threads: 1

@@ -1,33 +1,15 @@
-# Helpers shared by the stage rule files: input locations and code tracking.
+# Helpers shared by the stage rule files: config checks, input locations and code tracking.
 import os
 from pathlib import Path
 
 from ergorl.codedeps import package_dependencies
+from ergorl.configcheck import check_config
 
 EMBEDDED = "results/data"
-EXTERNAL_DATA_KEYS = ("amass_root", "babel_dir")
 
-
-def _check_data_paths():
-    given = [k for k in EXTERNAL_DATA_KEYS if config["data"][k]]
-    if len(given) == 1:
-        missing = next(k for k in EXTERNAL_DATA_KEYS if k not in given)
-        raise ValueError(
-            f"config data.{given[0]} is set but data.{missing} is null: give both AMASS and BABEL "
-            "paths for real data, or leave both null for the embedded stand-in"
-        )
-    for key in given:
-        if not Path(config["data"][key]).is_dir():
-            raise ValueError(f"config data.{key}: {config['data'][key]} is not a directory")
-    smpl_dir = config["body_model"]["smpl_dir"]
-    if smpl_dir and not Path(smpl_dir).is_dir():
-        raise ValueError(
-            f"config body_model.smpl_dir: {smpl_dir} is not a directory; put SMPL_NEUTRAL.pkl "
-            "(and SMPL_MALE.pkl / SMPL_FEMALE.pkl) there or set it to null for the embedded stand-in"
-        )
-
-
-_check_data_paths()
+# Data paths that exist but are empty, missing BABEL files, a missing overrides TSV, ranges with
+# low > high...: refused here, before any job, so no stale result is ever silently reused.
+check_config(config)
 USE_EMBEDDED_DATA = not config["data"]["amass_root"]
 USE_EMBEDDED_SMPL = not config["body_model"]["smpl_dir"]
 
@@ -45,8 +27,12 @@ def smpl_dir():
     return f"{EMBEDDED}/body_models/smpl" if USE_EMBEDDED_SMPL else config["body_model"]["smpl_dir"]
 
 
+SMPL_GENDERS = ("neutral", "male", "female")
+
+
 def smpl_model_files():
-    return [f"{smpl_dir()}/SMPL_{g}.pkl" for g in ("NEUTRAL", "MALE", "FEMALE")] if USE_EMBEDDED_SMPL else [smpl_dir()]
+    """The embedded stand-in's pickles (rule outputs), or the configured model folder."""
+    return [f"{smpl_dir()}/SMPL_{g.upper()}.pkl" for g in SMPL_GENDERS] if USE_EMBEDDED_SMPL else [smpl_dir()]
 
 
 def amass_root():

@@ -10,6 +10,8 @@ if USE_EMBEDDED_SMPL:
         output:
             models=smpl_model_files(),
         params:
+            smpl_dir=smpl_dir(),
+            genders=SMPL_GENDERS,
             seed=config["seed"],
         log:
             "logs/data/embedded_smpl.log",
@@ -36,6 +38,7 @@ if USE_EMBEDDED_DATA:
             manifest=f"{EMBEDDED}/manifest.tsv",
         params:
             smpl_dir=smpl_dir(),
+            babel_dir=f"{EMBEDDED}/babel",
             seed=config["seed"],
             embedded=config["embedded"],
         log:
@@ -61,6 +64,8 @@ rule clips:
         skipped="results/clips/skipped.tsv",
         data=directory("results/clips/data"),
     params:
+        # the configured sources themselves: switching datasets reruns this rule and all after it
+        amass_root=amass_root(),
         smpl_dir=smpl_dir(),
         babel_dir=babel_dir(),
         splits=config["data"]["splits"],

@@ -38,7 +38,6 @@ rule train_teacher:
         history="results/risk/teacher_training.json",
     params:
         teacher=config["risk"]["teacher"],
-        tail_threshold=config["risk"]["tail_threshold"],
         seed=config["seed"],
     log:
         "logs/risk/train_teacher.log",

@@ -14,6 +14,7 @@ rule reference_rollouts:
         figure="results/figures/rto_terminations.png",
     params:
         scenes=config["scenes"],
+        episodes_per_clip=config["rto"]["episodes_per_clip"],
         safety=config["safety"],
         seed=config["seed"],
     log:

@@ -60,7 +60,6 @@ properties:
     additionalProperties: false
     default: {}
     properties:
-      fps: {type: number, exclusiveMinimum: 0, default: 30.0}
       clip_frames: {type: integer, minimum: 2, default: 240}
       stride_frames: {type: integer, minimum: 1, default: 60}
       min_coverage: {type: number, exclusiveMinimum: 0, maximum: 1, default: 0.5}
@@ -98,7 +97,6 @@ properties:
     additionalProperties: false
     default: {}
     properties:
-      per_clip: {type: integer, minimum: 1, default: 3}
       payload_kg: {$ref: "#/definitions/range", default: [5.0, 15.0]}
       corridor_width_m: {$ref: "#/definitions/range", default: [1.0, 1.6]}
       turn_jitter_deg: {type: number, minimum: 0, default: 5.0}
@@ -118,6 +116,12 @@ properties:
       com_outside_grace_s: {type: number, minimum: 0, default: 0.5}
       support_lost_grace_s: {type: number, minimum: 0, default: 0.5}
       support_buffer_m: {type: number, minimum: 0, default: 0.01}
+  rto:
+    type: object
+    additionalProperties: false
+    default: {}
+    properties:
+      episodes_per_clip: {type: integer, minimum: 1, default: 3}
   risk:
     type: object
     additionalProperties: false

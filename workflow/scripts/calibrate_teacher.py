@@ -3,7 +3,8 @@ from ergorl.jobs import workflow_job
 from ergorl.risk.training import calibrate_teacher
 
 with workflow_job(snakemake.log[0], snakemake.threads):
-    calibrate_teacher(snakemake.input.teacher, snakemake.input.windows, snakemake.output.calibration,
-                      snakemake.params.teacher["target_samples"], snakemake.params.seed,
-                      snakemake.params.teacher["calibration_knots"], snakemake.params.teacher["calibration"],
-                      snakemake.params.teacher["label_noise_reba"])
+    teacher = snakemake.params.teacher
+    calibrate_teacher(teacher_path=snakemake.input.teacher, windows_path=snakemake.input.windows,
+                      out_path=snakemake.output.calibration, samples=teacher["target_samples"],
+                      seed=snakemake.params.seed, n_knots=teacher["calibration_knots"], method=teacher["calibration"],
+                      label_noise_reba=teacher["label_noise_reba"])

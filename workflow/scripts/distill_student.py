@@ -3,8 +3,9 @@ from ergorl.jobs import workflow_job
 from ergorl.risk.training import distill_student, write_json
 
 with workflow_job(snakemake.log[0], snakemake.threads):
-    history = distill_student(snakemake.input.teacher, snakemake.input.calibration, snakemake.input.windows,
-                              snakemake.output.student, snakemake.output.targets,
-                              snakemake.params.teacher["target_samples"], snakemake.params.student,
-                              snakemake.params.seed)
+    history = distill_student(teacher_path=snakemake.input.teacher, calibration_path=snakemake.input.calibration,
+                              windows_path=snakemake.input.windows, out_path=snakemake.output.student,
+                              targets_path=snakemake.output.targets,
+                              samples=snakemake.params.teacher["target_samples"], config=snakemake.params.student,
+                              seed=snakemake.params.seed)
     write_json(snakemake.output.history, history)

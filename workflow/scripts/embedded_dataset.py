@@ -5,7 +5,7 @@ from ergorl.jobs import workflow_job
 with workflow_job(snakemake.log[0], snakemake.threads):
     write_embedded_dataset(
         amass_root=snakemake.output.amass,
-        babel_dir=str(snakemake.output.babel[0]).rsplit("/", 1)[0],
+        babel_dir=snakemake.params.babel_dir,
         overrides_tsv=snakemake.output.overrides,
         manifest_tsv=snakemake.output.manifest,
         smpl_dir=snakemake.params.smpl_dir,

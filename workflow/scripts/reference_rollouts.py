@@ -8,11 +8,10 @@ from ergorl.sim.rollouts import run_reference_rollouts
 from ergorl.sim.safety import SafetyLimits
 from ergorl.sim.scenes import SceneSettings
 
-with workflow_job(snakemake.log[0], 1):
-    scenes = dict(snakemake.params.scenes)
-    per_clip = scenes.pop("per_clip")
+with workflow_job(snakemake.log[0], snakemake.threads):
     run_reference_rollouts(
         pd.read_parquet(snakemake.input.retarget), snakemake.input.humanoids, Path(snakemake.output.rollouts).parent,
-        SceneSettings.from_config(scenes), SafetyLimits.from_config(snakemake.params.safety), per_clip,
-        snakemake.params.seed, threads=snakemake.threads, figure=snakemake.output.figure,
+        SceneSettings.from_config(snakemake.params.scenes), SafetyLimits.from_config(snakemake.params.safety),
+        per_clip=snakemake.params.episodes_per_clip, seed=snakemake.params.seed, threads=snakemake.threads,
+        figure=snakemake.output.figure,
     )

@@ -3,6 +3,6 @@ from ergorl.jobs import workflow_job
 from ergorl.risk.training import train_teacher, write_json
 
 with workflow_job(snakemake.log[0], snakemake.threads):
-    history = train_teacher(snakemake.input.windows, snakemake.output.teacher, snakemake.params.teacher,
-                            snakemake.params.seed, snakemake.params.tail_threshold)
+    history = train_teacher(windows_path=snakemake.input.windows, out_path=snakemake.output.teacher,
+                            config=snakemake.params.teacher, seed=snakemake.params.seed)
     write_json(snakemake.output.history, history)

@@ -40,6 +40,21 @@ class ClipSettings:
 
 
 @dataclass(frozen=True)
+class ClipOutputs:
+    """Where :func:`build_clips` writes: the index, the skipped-entries table and the clip files."""
+
+    index: Path
+    skipped: Path
+    data_dir: Path
+
+    @classmethod
+    def under(cls, folder: str | Path) -> "ClipOutputs":
+        """The workflow's layout: ``index.parquet``, ``skipped.tsv`` and ``data/`` in ``folder``."""
+        folder = Path(folder)
+        return cls(folder / "index.parquet", folder / "skipped.tsv", folder / "data")
+
+
+@dataclass(frozen=True)
 class Skipped:
     sid: str
     source: str
@@ -82,18 +97,18 @@ def build_clips(
     amass_root: str | Path,
     babel_dir: str | Path,
     smpl_dir: str | Path,
-    out_dir: str | Path,
+    outputs: ClipOutputs,
     categories_spec: dict,
     settings: ClipSettings,
     splits: tuple[str, ...] = ("train", "val"),
 ) -> pd.DataFrame:
-    """Select, resample and segment clips; write ``index.parquet``, ``skipped.tsv`` and ``data/*.npz``.
+    """Select, resample and segment clips; write the index, the skipped entries and one npz per clip.
 
     Returns the index. Raises :class:`ErgoRLError` only when no valid clip remains.
     """
-    out_dir = Path(out_dir)
-    data_dir = out_dir / "data"
+    data_dir = Path(outputs.data_dir)
     data_dir.mkdir(parents=True, exist_ok=True)
+    Path(outputs.index).parent.mkdir(parents=True, exist_ok=True)
     categories = categories_from_config(categories_spec)
     sequences, babel_failures = load_babel(babel_dir, splits)
     skipped = [Skipped(sid, "", "babel", reason) for sid, reason in babel_failures]
@@ -106,14 +121,14 @@ def build_clips(
             log.warning("skipping sequence %s: %s", seq.sid, exc)
             skipped.append(Skipped(seq.sid, seq.feat_p, "load", str(exc)))
     index = pd.DataFrame(rows)
-    pd.DataFrame([asdict(s) for s in skipped], columns=SKIPPED_COLUMNS).to_csv(out_dir / "skipped.tsv", sep="\t", index=False)
+    pd.DataFrame([asdict(s) for s in skipped], columns=SKIPPED_COLUMNS).to_csv(outputs.skipped, sep="\t", index=False)
     if index.empty:
         raise ErgoRLError(
-            f"no valid clip from {len(sequences)} BABEL sequences ({len(skipped)} skipped; see {out_dir / 'skipped.tsv'}); "
+            f"no valid clip from {len(sequences)} BABEL sequences ({len(skipped)} skipped; see {outputs.skipped}); "
             "check data.amass_root, data.babel_dir and selection.categories"
         )
     index = index.sort_values("clip_id").reset_index(drop=True)
-    index.to_parquet(out_dir / "index.parquet", index=False)
+    index.to_parquet(outputs.index, index=False)
     log.info("%d clips from %d sequences (%d skipped entries); per category: %s",
              len(index), index["source"].nunique(), len(skipped), index["category"].value_counts().to_dict())
     return index

@@ -31,7 +31,7 @@ from sklearn import metrics  # noqa: E402
 
 from ergorl.risk.features import to_reba  # noqa: E402
 from ergorl.risk.models import Calibration, load_student, load_teacher  # noqa: E402
-from ergorl.risk.training import load_windows  # noqa: E402
+from ergorl.risk.training import load_windows, windows_spec  # noqa: E402
 
 log = logging.getLogger(__name__)
 
@@ -57,10 +57,11 @@ def evaluate_risk(teacher_path: str | Path, calibration_path: str | Path, studen
                   windows_path: str | Path, targets_path: str | Path, figure_path: str | Path, eval_samples: int,
                   target_samples: int, timing_repeats: int, seed: int) -> dict:
     """All held-out numbers (see the module docstring); writes the figure."""
-    teacher = load_teacher(teacher_path, calibration_path)
-    student = load_student(student_path)
-    calibration = teacher.calibration
     windows = load_windows(windows_path)
+    spec = windows_spec(windows, str(windows_path))
+    teacher = load_teacher(teacher_path, spec, calibration_path)
+    student = load_student(student_path, spec)
+    calibration = teacher.calibration
     with np.load(targets_path) as targets:
         target_mu, target_rho = targets["mu"], targets["rho"]
     val = windows["split"] == "val"

@@ -18,8 +18,9 @@ episode, as a :class:`FrameBlock`. :func:`window_features` turns it, with the ep
 The rule-based risk of a window (:func:`rule_risk`, REBA-like 1..15 scale) is the smooth REBA of
 its last frame (both arms scored, the worse Group B carried; legs bilateral when both soles are
 down or when each foot touched down within the window, i.e. walking) plus one point above the NIOSH
-action limit (3400 N) and one more above the maximum permissible limit (6400 N) of L5/S1
-compression (smooth steps 200 N wide), clipped to 1..15. Its activity score is one point for a
+action limit (``safety.lumbar_action_limit_n``, 3400 N) and one more above the maximum
+permissible limit (``safety.lumbar_limit_n``, 6400 N) of L5/S1 compression (smooth steps 200 N
+wide), clipped to 1..15. Its activity score is one point for a
 rapid, large-range posture change: trunk flexion spanning more than 30 deg within the window.
 (The other two REBA activity criteria, postures held > 1 min and > 4 repetitions per minute,
 need more than a one-second window.) ``u = (risk - 1) / 14`` is the normalised intensity.
@@ -27,16 +28,23 @@ The target is a fixed function of two features (``reba_smooth_last`` and
 ``compression_kn_last``): the rule-based indicators are teacher inputs by design (the paper's
 teacher fuses REBA cues and L5/S1 proxies), so the teacher's mean tracking the target measures
 the fit of the diffusion model, and the label noise is what it must learn beyond that.
+
+:class:`FeatureSpec` is the contract of these features: the feature names, H, the window stride,
+the payload coupling, the control step, the tail threshold and the lumbar limits. Every function
+that computes features takes it (no silent defaults); ``windows.npz``, ``teacher.pt`` and
+``student.pt`` record it, and loading a model with another spec fails by the fields that differ.
 """
 
 from __future__ import annotations
 
+import json
 from collections.abc import Mapping
-from dataclasses import dataclass, fields
+from dataclasses import asdict, dataclass, fields
 from typing import Any
 
 import numpy as np
 
+from ergorl.errors import ConfigError
 from ergorl.rates import CONTROL_DT_S
 from ergorl.risk import reba
 from ergorl.risk.posture import CUE_INDEX, CUE_NAMES, posture_cues
@@ -48,8 +56,6 @@ SUBJECT_FIELDS: tuple[str, ...] = ("stature_m", "mass_kg", "bmi", "strength_inde
 SEX_CODE = {"male": 1.0, "female": 0.0, "neutral": 0.5}
 RAPID_CHANGE_DEG = 30.0  # trunk-flexion range within a window that counts as a rapid, large change
 LUMBAR_STEP_N = 200.0
-ACTION_LIMIT_N = 3400.0
-MAX_LIMIT_N = 6400.0
 REBA_MIN, REBA_MAX = 1.0, 15.0
 
 
@@ -121,6 +127,88 @@ for _name, _names in _BLOCKS.items():
 N_FEATURES = len(FEATURE_NAMES)
 
 
+class FeatureSpecMismatch(ConfigError):
+    """A model or dataset was made with another feature spec than the caller's."""
+
+
+@dataclass(frozen=True)
+class FeatureSpec:
+    """What a risk feature vector means; recorded in every risk artifact and checked on load."""
+
+    window_frames: int  # H: control steps per window (the policy's history)
+    stride: int  # steps between window ends in the dataset
+    coupling: int  # REBA coupling score of the payload (0 good .. 3 unacceptable)
+    control_dt_s: float  # seconds per control step (finite differences)
+    tail_threshold: float  # u_hi of the tail event u >= u_hi
+    lumbar_action_limit_n: float  # first lumbar risk point (NIOSH action limit)
+    lumbar_limit_n: float  # second lumbar risk point (NIOSH maximum permissible limit)
+    feature_names: tuple[str, ...] = FEATURE_NAMES
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "feature_names", tuple(self.feature_names))
+        if not 0 <= self.coupling <= 3:
+            raise ConfigError(f"risk.coupling must be 0..3, got {self.coupling}")
+        if self.lumbar_action_limit_n > self.lumbar_limit_n:
+            raise ConfigError(f"safety.lumbar_action_limit_n ({self.lumbar_action_limit_n}) > safety.lumbar_limit_n "
+                              f"({self.lumbar_limit_n})")
+
+    @classmethod
+    def from_config(cls, config: Mapping[str, Any]) -> "FeatureSpec":
+        """The spec of a workflow config (sections ``risk`` and ``safety``)."""
+        risk, safety = config["risk"], config["safety"]
+        return cls(window_frames=int(risk["window_frames"]), stride=int(risk["windows"]["stride"]),
+                   coupling=int(risk["coupling"]), control_dt_s=CONTROL_DT_S,
+                   tail_threshold=float(risk["tail_threshold"]),
+                   lumbar_action_limit_n=float(safety["lumbar_action_limit_n"]),
+                   lumbar_limit_n=float(safety["lumbar_limit_n"]))
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain types only (fits ``torch.load(weights_only=True)`` and JSON)."""
+        out = asdict(self)
+        out["feature_names"] = list(self.feature_names)
+        return out
+
+    @classmethod
+    def from_dict(cls, values: Mapping[str, Any], source: str = "") -> "FeatureSpec":
+        known = {f.name for f in fields(cls)}
+        missing = known - set(values)
+        if missing:
+            raise FeatureSpecMismatch(f"{source or 'feature spec'}: no {sorted(missing)} recorded; it was written by an "
+                                      "older version: rerun the risk rules (risk_windows and after)")
+        return cls(**{k: values[k] for k in known})
+
+    def to_json(self) -> str:
+        return json.dumps(self.to_dict())
+
+    @classmethod
+    def from_json(cls, text: str, source: str = "") -> "FeatureSpec":
+        return cls.from_dict(json.loads(text), source)
+
+    def differences(self, other: "FeatureSpec") -> list[str]:
+        """``field: mine != other's`` for every field that differs (feature names summarised)."""
+        out = []
+        for f in fields(self):
+            mine, theirs = getattr(self, f.name), getattr(other, f.name)
+            if mine == theirs:
+                continue
+            if f.name == "feature_names":
+                added, dropped = sorted(set(theirs) - set(mine)), sorted(set(mine) - set(theirs))
+                detail = f"{len(mine)} vs {len(theirs)} names" + (f", new {added[:5]}" if added else "") + (
+                    f", missing {dropped[:5]}" if dropped else "") + ("" if added or dropped else ", other order")
+                out.append(f"feature_names: {detail}")
+            else:
+                out.append(f"{f.name}: {theirs!r} in the file, {mine!r} expected")
+        return out
+
+    def require(self, recorded: "FeatureSpec", source: str) -> None:
+        """Raise :class:`FeatureSpecMismatch` naming every field where ``recorded`` (from ``source``)
+        differs from this (the caller's) spec."""
+        differences = self.differences(recorded)
+        if differences:
+            raise FeatureSpecMismatch(f"{source} was made with another feature spec: " + "; ".join(differences)
+                                      + ". Rerun the risk rules with this config, or use the config it was made with")
+
+
 def activity_score(cues: np.ndarray) -> float:
     """REBA activity from a window's cues: 1 if trunk flexion spans more than 30 deg, else 0."""
     trunk = cues[:, CUE_INDEX["trunk_flexion"]]
@@ -151,15 +239,17 @@ def discrete_reba_of_cues(cue_row: np.ndarray, load_kg: float, activity: int, co
     return reba.reba_score_bilateral(*arms)
 
 
-def lumbar_points(compression_n: np.ndarray) -> np.ndarray:
-    """Risk points from L5/S1 compression: one above 3400 N, one more above 6400 N (smooth steps)."""
+def lumbar_points(compression_n: np.ndarray, spec: "FeatureSpec") -> np.ndarray:
+    """Risk points from L5/S1 compression: one above the action limit, one more above the maximum
+    permissible limit of ``spec`` (NIOSH 3400 / 6400 N by default; smooth steps)."""
     f = np.asarray(compression_n, dtype=float)
-    return reba._step(f, ACTION_LIMIT_N, LUMBAR_STEP_N / 2) + reba._step(f, MAX_LIMIT_N, LUMBAR_STEP_N / 2)
+    return (reba._step(f, spec.lumbar_action_limit_n, LUMBAR_STEP_N / 2)
+            + reba._step(f, spec.lumbar_limit_n, LUMBAR_STEP_N / 2))
 
 
-def rule_risk(smooth_reba_last: float, compression_last_n: float) -> float:
+def rule_risk(smooth_reba_last: float, compression_last_n: float, spec: "FeatureSpec") -> float:
     """Rule-based risk of a window (1..15): smooth REBA + lumbar points, clipped."""
-    return float(np.clip(smooth_reba_last + lumbar_points(compression_last_n), REBA_MIN, REBA_MAX))
+    return float(np.clip(smooth_reba_last + lumbar_points(compression_last_n, spec), REBA_MIN, REBA_MAX))
 
 
 def subject_vector(subject: Mapping[str, Any]) -> np.ndarray:
@@ -176,8 +266,11 @@ class WindowRisk:
     rule_reba: int  # discrete REBA of the last frame, 1..15
 
 
-def window_features(block: FrameBlock, context: EpisodeContext, coupling: int = 0) -> WindowRisk:
-    """Features and rule targets of one window (all frames of ``block``)."""
+def window_features(block: FrameBlock, context: EpisodeContext, spec: "FeatureSpec") -> WindowRisk:
+    """Features and rule targets of one window (all ``spec.window_frames`` frames of ``block``)."""
+    if len(block) != spec.window_frames:
+        raise ValueError(f"a window has {spec.window_frames} frames (feature spec), got {len(block)}")
+    coupling = spec.coupling
     cues = posture_cues(block.xpos, block.xmat, block.feet_on_floor)
     walking = bool(np.asarray(block.feet_on_floor, dtype=bool).any(axis=0).all())  # each foot down at some point
     if walking:  # REBA: walking counts as bilateral weight bearing
@@ -186,7 +279,7 @@ def window_features(block: FrameBlock, context: EpisodeContext, coupling: int = 
     smooth = smooth_reba_of_cues(cues, context.payload_kg, activity, coupling)
     discrete = discrete_reba_of_cues(cues[-1], context.payload_kg, int(activity), coupling)
     v = np.asarray(block.joint_velocities, dtype=float)
-    acc = np.diff(v, axis=0) / CONTROL_DT_S if len(v) > 1 else np.zeros_like(v)
+    acc = np.diff(v, axis=0) / spec.control_dt_s if len(v) > 1 else np.zeros_like(v)
     skeleton = np.concatenate([block.joint_angles[-1], np.abs(v).mean(0), v[-1], np.sqrt((acc**2).mean(0))])
     reba_block = np.concatenate([cues[-1], cues.mean(0), cues.max(0),
                                  [smooth[-1], smooth.mean(), smooth.max(), discrete, activity]])
@@ -202,4 +295,4 @@ def window_features(block: FrameBlock, context: EpisodeContext, coupling: int = 
     ctx = np.array([context.payload_kg, *kind, margin[-1], margin.min(), pelvis_height])
     features = np.concatenate([skeleton, reba_block, lumbar, ctx, subject_vector(context.subject)])
     assert features.shape == (N_FEATURES,)
-    return WindowRisk(features, rule_risk(smooth[-1], block.compression_n[-1]), discrete)
+    return WindowRisk(features, rule_risk(smooth[-1], block.compression_n[-1], spec), discrete)

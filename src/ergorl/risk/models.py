@@ -17,7 +17,9 @@ of environments in one forward call and returns numpy arrays.
 
 Both standardise the features with the training windows' mean and std stored in their files;
 inputs are raw feature arrays (``ergorl.risk.features``). Files are plain ``torch.save`` dicts of
-tensors and numbers, loaded with ``weights_only=True``.
+tensors and numbers, loaded with ``weights_only=True``; each records the
+:class:`~ergorl.risk.features.FeatureSpec` it was trained on, and the loaders refuse a caller's
+different spec by the fields that differ.
 """
 
 from __future__ import annotations
@@ -33,9 +35,8 @@ import torch
 from scipy.interpolate import PchipInterpolator
 from torch import nn
 
-from ergorl.risk.features import to_reba, to_unit
+from ergorl.risk.features import FeatureSpec, FeatureSpecMismatch, to_reba, to_unit
 
-TAIL_THRESHOLD = 0.8
 Y0_CLIP = 6.0  # samplers clip the clean-target estimate to +-6 SD of the standardised risk (1/sqrt(a_bar) amplifies eps errors)
 
 
@@ -190,13 +191,14 @@ class RiskTeacher:
     """The diffusion teacher with its feature/target scaling and (optionally) its calibration."""
 
     def __init__(self, denoiser: Denoiser, config: TeacherConfig, features: Standardiser, y_mean: float,
-                 y_std: float, calibration: Calibration | None = None, tail_threshold: float = TAIL_THRESHOLD) -> None:
+                 y_std: float, spec: FeatureSpec, calibration: Calibration | None = None) -> None:
+        _check_width(features, spec)
         self.denoiser = denoiser.eval()
         self.config = config
         self.features = features
+        self.spec = spec
         self.y_mean, self.y_std = float(y_mean), float(y_std)
         self.calibration = calibration
-        self.tail_threshold = tail_threshold
         alpha_bar = cosine_alpha_bar(config.diffusion_steps)
         self.alpha_bar = torch.tensor(alpha_bar, dtype=torch.float32)
         self.betas = torch.tensor(1 - alpha_bar / np.r_[1.0, alpha_bar[:-1]], dtype=torch.float32)
@@ -249,7 +251,11 @@ class RiskTeacher:
               ) -> tuple[np.ndarray, np.ndarray]:
         """(mu, rho): mean of the calibrated samples and the fraction at or above the tail threshold."""
         u = self.sample(x, n_samples, generator)
-        return u.mean(1), (u >= self.tail_threshold).mean(1)
+        return u.mean(1), (u >= self.spec.tail_threshold).mean(1)
+
+    @property
+    def tail_threshold(self) -> float:
+        return self.spec.tail_threshold
 
     @staticmethod
     def reba_scale(u: np.ndarray) -> np.ndarray:
@@ -273,13 +279,32 @@ class RiskTeacher:
         torch.save({"kind": "risk_teacher", "state_dict": self.denoiser.state_dict(), "config": asdict(self.config),
                     "n_features": len(self.features.mean), "x_mean": torch.from_numpy(self.features.mean),
                     "x_std": torch.from_numpy(self.features.std), "y_mean": self.y_mean, "y_std": self.y_std,
-                    "tail_threshold": self.tail_threshold}, path)
+                    "feature_spec": self.spec.to_dict()}, path)
 
 
-def new_teacher(n_features: int, config: TeacherConfig, features: Standardiser, y_mean: float, y_std: float,
+def new_teacher(spec: FeatureSpec, config: TeacherConfig, features: Standardiser, y_mean: float, y_std: float,
                 seed: int) -> RiskTeacher:
+    """An untrained teacher for features of ``spec`` (weights seeded by ``seed``)."""
     torch.manual_seed(seed)
-    return RiskTeacher(Denoiser(n_features, config.hidden, config.layers), config, features, y_mean, y_std)
+    return RiskTeacher(Denoiser(len(spec.feature_names), config.hidden, config.layers), config, features, y_mean, y_std,
+                       spec)
+
+
+def _check_width(features: Standardiser, spec: FeatureSpec) -> None:
+    if len(features.mean) != len(spec.feature_names):
+        raise ValueError(f"standardiser of {len(features.mean)} features for a spec of {len(spec.feature_names)}")
+
+
+def _recorded_spec(blob: dict[str, Any], path: str | Path, expected: FeatureSpec | None) -> FeatureSpec:
+    """The spec a model file records, checked against the caller's ``expected`` spec (``None``:
+    accept the file's own, e.g. for inspection)."""
+    if "feature_spec" not in blob:
+        raise FeatureSpecMismatch(f"{path}: no feature spec recorded; it was written by an older version: "
+                                  "rerun the risk rules (risk_windows and after)")
+    recorded = FeatureSpec.from_dict(blob["feature_spec"], str(path))
+    if expected is not None:
+        expected.require(recorded, str(path))
+    return recorded
 
 
 def _load(path: str | Path, kind: str) -> dict[str, Any]:
@@ -292,10 +317,13 @@ def _load(path: str | Path, kind: str) -> dict[str, Any]:
     return blob
 
 
-def load_teacher(path: str | Path, calibration: str | Path | None = "auto") -> RiskTeacher:
-    """The teacher in ``path``; ``calibration``: a calibration.json, ``"auto"`` (the one next to
-    ``path`` if present) or ``None`` (uncalibrated: the linear REBA scale)."""
+def load_teacher(path: str | Path, spec: FeatureSpec | None, calibration: str | Path | None = "auto") -> RiskTeacher:
+    """The teacher in ``path``, refused (:class:`~ergorl.risk.features.FeatureSpecMismatch`) when
+    it was trained on another feature spec than ``spec`` (``None``: take the file's own).
+    ``calibration``: a calibration.json, ``"auto"`` (the one next to ``path`` if present) or
+    ``None`` (uncalibrated: the linear REBA scale)."""
     blob = _load(path, "risk_teacher")
+    recorded = _recorded_spec(blob, path, spec)
     config = TeacherConfig(**blob["config"])
     denoiser = Denoiser(int(blob["n_features"]), config.hidden, config.layers)
     denoiser.load_state_dict(blob["state_dict"])
@@ -304,7 +332,7 @@ def load_teacher(path: str | Path, calibration: str | Path | None = "auto") -> R
         calibration = sibling if sibling.is_file() else None
     cal = Calibration.load(calibration) if calibration is not None else None
     return RiskTeacher(denoiser, config, Standardiser(blob["x_mean"].numpy(), blob["x_std"].numpy()),
-                       blob["y_mean"], blob["y_std"], cal, float(blob["tail_threshold"]))
+                       blob["y_mean"], blob["y_std"], recorded, cal)
 
 
 # ================================================================================= student
@@ -322,9 +350,11 @@ class StudentNet(nn.Module):
 class RiskStudent:
     """(mu_hat, rho_hat) from window features, one forward call per batch of environments."""
 
-    def __init__(self, net: StudentNet, features: Standardiser, hidden: int, layers: int) -> None:
+    def __init__(self, net: StudentNet, features: Standardiser, hidden: int, layers: int, spec: FeatureSpec) -> None:
+        _check_width(features, spec)
         self.net = net.eval()
         self.features = features
+        self.spec = spec
         self.hidden, self.layers = hidden, layers
 
     @torch.inference_mode()
@@ -336,13 +366,16 @@ class RiskStudent:
     def save(self, path: str | Path) -> None:
         torch.save({"kind": "risk_student", "state_dict": self.net.state_dict(), "hidden": self.hidden,
                     "layers": self.layers, "n_features": len(self.features.mean),
-                    "x_mean": torch.from_numpy(self.features.mean), "x_std": torch.from_numpy(self.features.std)}, path)
+                    "x_mean": torch.from_numpy(self.features.mean), "x_std": torch.from_numpy(self.features.std),
+                    "feature_spec": self.spec.to_dict()}, path)
 
 
-def load_student(path: str | Path) -> RiskStudent:
-    """The student in ``path``."""
+def load_student(path: str | Path, spec: FeatureSpec | None) -> RiskStudent:
+    """The student in ``path``, refused (:class:`~ergorl.risk.features.FeatureSpecMismatch`) when
+    it was distilled on another feature spec than ``spec`` (``None``: take the file's own)."""
     blob = _load(path, "risk_student")
+    recorded = _recorded_spec(blob, path, spec)
     net = StudentNet(int(blob["n_features"]), int(blob["hidden"]), int(blob["layers"]))
     net.load_state_dict(blob["state_dict"])
     return RiskStudent(net, Standardiser(blob["x_mean"].numpy(), blob["x_std"].numpy()), int(blob["hidden"]),
-                       int(blob["layers"]))
+                       int(blob["layers"]), recorded)

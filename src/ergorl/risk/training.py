@@ -26,7 +26,7 @@ import numpy as np
 import torch
 from tqdm import tqdm
 
-from ergorl.risk.features import to_unit
+from ergorl.risk.features import FeatureSpec, FeatureSpecMismatch, to_unit
 from ergorl.risk.models import (
     Calibration, RiskStudent, Standardiser, StudentNet, TeacherConfig, load_teacher, new_teacher,
 )
@@ -64,6 +64,14 @@ def load_windows(path: str | Path) -> dict[str, np.ndarray]:
         raise FileNotFoundError(f"{path}: no risk windows; run the rule risk_windows first")
     with np.load(path) as data:
         return {k: data[k] for k in data.files}
+
+
+def windows_spec(windows: dict[str, np.ndarray], source: str = "windows.npz") -> FeatureSpec:
+    """The feature spec recorded in a loaded ``windows.npz``."""
+    if "feature_spec" not in windows:
+        raise FeatureSpecMismatch(f"{source}: no feature spec recorded; it was written by an older version: "
+                                  "rerun the rule risk_windows")
+    return FeatureSpec.from_json(str(windows["feature_spec"]), source)
 
 
 def _split(windows: dict[str, np.ndarray], name: str) -> np.ndarray:
@@ -110,17 +118,17 @@ def _fit(parameters: Iterable[torch.nn.Parameter], n: int, epochs: int, batch_si
     return history
 
 
-def train_teacher(windows_path: str | Path, out_path: str | Path, config: dict[str, Any], seed: int,
-                  tail_threshold: float) -> dict:
-    """Train the diffusion teacher; writes ``out_path`` and returns the loss history."""
+def train_teacher(windows_path: str | Path, out_path: str | Path, config: dict[str, Any], seed: int) -> dict:
+    """Train the diffusion teacher on the windows' feature spec (recorded in the file); writes
+    ``out_path`` and returns the loss history."""
     arch, train = _teacher_parts(config)
     windows = load_windows(windows_path)
+    spec = windows_spec(windows, str(windows_path))
     mask = _split(windows, "train")
     x, y = windows["X"][mask], windows["rule_risk"][mask].astype(np.float32)
     features = Standardiser.fit(x)
     y_mean, y_std = float(y.mean()), float(y.std() + 1e-6)
-    teacher = new_teacher(x.shape[1], arch, features, y_mean, y_std, seed)
-    teacher.tail_threshold = tail_threshold
+    teacher = new_teacher(spec, arch, features, y_mean, y_std, seed)
     net = teacher.denoiser.train()
     generator = torch.Generator().manual_seed(seed)
     xt, yt = features(x), torch.from_numpy(y)[:, None]
@@ -145,8 +153,8 @@ def calibrate_teacher(teacher_path: str | Path, windows_path: str | Path, out_pa
     """Fit and write the monotone calibration on the teacher's training windows: ``samples`` raw
     samples per window against that window's rule target, with the training label noise for
     ``method="quantile"`` (noisy labels are what the teacher samples), clean for ``"isotonic"``."""
-    teacher = load_teacher(teacher_path, calibration=None)
     windows = load_windows(windows_path)
+    teacher = load_teacher(teacher_path, windows_spec(windows, str(windows_path)), calibration=None)
     mask = _split(windows, "train")
     generator = torch.Generator().manual_seed(seed + 1)
     raw = teacher.sample_raw(windows["X"][mask], samples, generator)
@@ -161,10 +169,10 @@ def calibrate_teacher(teacher_path: str | Path, windows_path: str | Path, out_pa
     return calibration
 
 
-def teacher_targets(teacher_path: str | Path, calibration_path: str | Path, x: np.ndarray, samples: int, seed: int,
-                    batch: int = 4096) -> tuple[np.ndarray, np.ndarray]:
-    """Teacher (mu, rho) from ``samples`` calibrated samples per row of ``x``."""
-    teacher = load_teacher(teacher_path, calibration_path)
+def teacher_targets(teacher_path: str | Path, calibration_path: str | Path, x: np.ndarray, spec: FeatureSpec,
+                    samples: int, seed: int, batch: int = 4096) -> tuple[np.ndarray, np.ndarray]:
+    """Teacher (mu, rho) from ``samples`` calibrated samples per row of ``x`` (features of ``spec``)."""
+    teacher = load_teacher(teacher_path, spec, calibration_path)
     generator = torch.Generator().manual_seed(seed)
     mu, rho = [], []
     for start in tqdm(range(0, len(x), batch), desc="teacher targets", unit="batch", mininterval=5.0):
@@ -181,7 +189,8 @@ def distill_student(teacher_path: str | Path, calibration_path: str | Path, wind
     the training windows' targets (written to ``out_path``)."""
     settings = StudentTraining(**config)
     windows = load_windows(windows_path)
-    mu, rho = teacher_targets(teacher_path, calibration_path, windows["X"], samples, seed + 2)
+    spec = windows_spec(windows, str(windows_path))
+    mu, rho = teacher_targets(teacher_path, calibration_path, windows["X"], spec, samples, seed + 2)
     np.savez_compressed(targets_path, mu=mu, rho=rho, samples=np.array(samples))
     mask = _split(windows, "train")
     x = windows["X"][mask]
@@ -194,7 +203,7 @@ def distill_student(teacher_path: str | Path, calibration_path: str | Path, wind
     history = _fit(net.parameters(), len(xt), settings.epochs, settings.batch_size, settings.lr,
                    settings.weight_decay, generator, "student",
                    lambda: lambda idx: torch.mean((net(xt[idx]) - yt[idx]) ** 2))
-    student = RiskStudent(net, features, settings.hidden, settings.layers)
+    student = RiskStudent(net, features, settings.hidden, settings.layers, spec)
     student.save(out_path)
     log.info("student: %d training windows, final MSE %.5f", len(xt), history[-1])
     return {"train_windows": int(len(xt)), "loss": history}

@@ -44,8 +44,9 @@ from scipy.interpolate import CubicSpline
 from tqdm import tqdm
 
 from ergorl.risk.features import (
-    CONTROL_DT_S, FEATURE_BLOCKS, FEATURE_NAMES, EpisodeContext, FrameBlock, to_unit, window_features,
+    FEATURE_BLOCKS, EpisodeContext, FeatureSpec, FrameBlock, to_unit, window_features,
 )
+from ergorl.rates import CONTROL_DT_S
 from ergorl.risk.posture import BodyIndex, read_state
 from ergorl.sim.executor import Executor
 from ergorl.sim.safety import PHYSICS_DIVERGENCE, SafetyLimits, reference_static_support
@@ -59,34 +60,28 @@ NEVER = 1e12  # a threshold no episode reaches (SafetyLimits takes finite number
 
 @dataclass(frozen=True)
 class WindowSettings:
-    """Config section ``risk.windows`` (plus ``risk.window_frames``)."""
+    """Config section ``risk.windows`` (how episodes are collected) and the split; what a window
+    is (H, stride, coupling, limits) is the :class:`~ergorl.risk.features.FeatureSpec`."""
 
-    window_frames: int = 32
     episodes_per_clip: int = 24
     episode_steps: int = 48
-    stride: int = 8
     residual_scale_rad: float = 0.25
     residual_knot_s: float = 0.25
-    coupling: int = 0
     split_by: str = "clip"  # "clip" (BABEL split) or "subject" (held-out workers)
     val_subject_fraction: float = 0.25
 
     def __post_init__(self) -> None:
         if self.split_by not in ("clip", "subject"):
             raise ValueError(f"risk.split_by must be 'clip' or 'subject', got {self.split_by!r}")
-        if self.episode_steps < self.window_frames:
-            raise ValueError(f"risk.windows.episode_steps ({self.episode_steps}) must be >= risk.window_frames "
-                             f"({self.window_frames})")
-        for name in ("window_frames", "episodes_per_clip", "stride"):
-            if getattr(self, name) < 1:
-                raise ValueError(f"risk.{name} must be >= 1, got {getattr(self, name)}")
+        if self.episodes_per_clip < 1:
+            raise ValueError(f"risk.windows.episodes_per_clip must be >= 1, got {self.episodes_per_clip}")
 
     @classmethod
     def from_config(cls, risk_cfg: Mapping[str, Any]) -> "WindowSettings":
-        return cls(window_frames=int(risk_cfg["window_frames"]), coupling=int(risk_cfg["coupling"]),
-                   split_by=str(risk_cfg.get("split_by", "clip")),
-                   val_subject_fraction=float(risk_cfg.get("val_subject_fraction", 0.25)),
-                   **{k: v for k, v in risk_cfg["windows"].items()})
+        """From config section ``risk`` (``risk.windows`` + the split keys)."""
+        names = {f.name for f in dataclasses.fields(cls)}
+        return cls(split_by=str(risk_cfg["split_by"]), val_subject_fraction=float(risk_cfg["val_subject_fraction"]),
+                   **{k: v for k, v in risk_cfg["windows"].items() if k in names})
 
 
 def collection_limits(limits: SafetyLimits) -> SafetyLimits:
@@ -149,7 +144,7 @@ def rollout_frames(executor: Executor, reference: Mapping[str, np.ndarray], star
 
 def _clip_windows(args: tuple) -> tuple[list[dict], list[str]]:
     """The windows of one clip, and the termination reasons of its episodes too short for a window."""
-    row, subject, model_xml, settings, scene_settings, limits, seed = args
+    row, subject, model_xml, settings, spec, scene_settings, limits, seed = args
     reference = dict(np.load(row["path"]))
     rng = np.random.default_rng(_episode_seed(seed, row["clip_id"]))
     scene = sample_scene(row["category"], reference["qpos"], reference["key_positions"], rng, scene_settings)
@@ -168,13 +163,13 @@ def _clip_windows(args: tuple) -> tuple[list[dict], list[str]]:
         block, reason = rollout_frames(executor, reference, start, targets, static, index, payload_kg)
         context = EpisodeContext(payload_kg, scene.kind, subject)
         safety_end = reason is not None and reason != PHYSICS_DIVERGENCE
-        ends = window_ends(len(block), settings.window_frames, settings.stride)
+        ends = window_ends(len(block), spec.window_frames, spec.stride)
         for end in ends:
-            risk = window_features(block.window(end, settings.window_frames), context, settings.coupling)
+            risk = window_features(block.window(end, spec.window_frames), context, spec)
             out.append({"X": risk.features, "rule_risk": risk.rule_risk, "rule_reba": risk.rule_reba,
                         "terminated": safety_end and end == ends[-1], "episode": episode,
                         "payload_kg": payload_kg})
-        if len(block) < settings.window_frames:
+        if len(block) < spec.window_frames:
             short.append(reason or "none")
     return out, short
 
@@ -199,17 +194,20 @@ def window_ends(n_frames: int, window: int, stride: int) -> list[int]:
 
 
 def build_windows(retarget_index: pd.DataFrame, subjects: pd.DataFrame, humanoid_dir: str | Path, out_path: str | Path,
-                  settings: WindowSettings, scene_settings: SceneSettings, limits: SafetyLimits, seed: int,
-                  threads: int = 1) -> dict:
-    """Collect the windows of every clip (a failing clip is logged and skipped) into ``out_path``;
-    returns a summary."""
+                  settings: WindowSettings, spec: FeatureSpec, scene_settings: SceneSettings, limits: SafetyLimits,
+                  seed: int, threads: int = 1) -> dict:
+    """Collect the windows of every clip (a failing clip is logged and skipped) into ``out_path``,
+    with ``spec`` recorded; returns a summary."""
+    if settings.episode_steps < spec.window_frames:
+        raise ValueError(f"risk.windows.episode_steps ({settings.episode_steps}) must be >= risk.window_frames "
+                         f"({spec.window_frames})")
     subject_rows = subjects.set_index("subject_id").to_dict("index")
     missing = sorted(set(retarget_index["subject_id"]) - set(subject_rows))
     if missing:
         raise ValueError(f"subjects {missing} of the retarget index are not in the subject table; rebuild both "
                          "from the same clips (rules subjects and retarget)")
     jobs = [(row, {**subject_rows[row["subject_id"]], "subject_id": row["subject_id"]},
-             str(Path(humanoid_dir) / f"{row['subject_id']}.xml"), settings, scene_settings, limits, seed)
+             str(Path(humanoid_dir) / f"{row['subject_id']}.xml"), settings, spec, scene_settings, limits, seed)
             for row in retarget_index.to_dict("records")]
     records, meta, failed, short = [], [], [], []
     with ProcessPoolExecutor(max_workers=max(1, threads)) as pool:
@@ -235,7 +233,8 @@ def build_windows(retarget_index: pd.DataFrame, subjects: pd.DataFrame, humanoid
         "rule_reba": np.array([r["rule_reba"] for r in records], dtype=np.int16),
         "terminated": np.array([r["terminated"] for r in records]), "episode": np.array([r["episode"] for r in records]),
         "payload_kg": np.array([r["payload_kg"] for r in records]), "clip_id": clip_id, "subject_id": subject_id,
-        "category": category, "split": split, "feature_names": np.array(FEATURE_NAMES),
+        "category": category, "split": split, "feature_names": np.array(spec.feature_names),
+        "feature_spec": np.array(spec.to_json()),
         "feature_blocks": np.array(json.dumps({k: [v.start, v.stop] for k, v in FEATURE_BLOCKS.items()})),
     }
     if not np.isfinite(arrays["X"]).all():
@@ -250,12 +249,13 @@ def build_windows(retarget_index: pd.DataFrame, subjects: pd.DataFrame, humanoid
                "clips": int(len(set(clip_id))), "clips_failed": failed,
                "rule_risk": {"mean": float(rule_risk.mean()), "p05": float(np.percentile(rule_risk, 5)),
                              "p95": float(np.percentile(rule_risk, 95)), "max": float(rule_risk.max())},
-               "rule_u_at_least_0.8": float((to_unit(rule_risk) >= 0.8).mean()),
+               "tail_threshold": spec.tail_threshold,
+               "rule_u_in_tail": float((to_unit(rule_risk) >= spec.tail_threshold).mean()),
                "terminated_windows": float(arrays["terminated"].mean()),
                "episodes": len(jobs) * settings.episodes_per_clip,
                "episodes_too_short": {reason: short.count(reason) for reason in sorted(set(short))}}
     if short:
-        log.info("%d episodes ended before %d steps and gave no window: %s", len(short), settings.window_frames,
+        log.info("%d episodes ended before %d steps and gave no window: %s", len(short), spec.window_frames,
                  summary["episodes_too_short"])
     log.info("risk windows: %d (train %d, val %d), rule risk mean %.2f, p95 %.2f", summary["windows"],
              summary["train"], summary["val"], summary["rule_risk"]["mean"], summary["rule_risk"]["p95"])
