@@ -99,7 +99,13 @@ def test_smplx_declared_type_must_match_width(write_amass):
 def test_unreadable_and_missing_files(tmp_path):
     bad = tmp_path / "broken_poses.npz"
     bad.write_bytes(b"this is not a zip archive")
-    with pytest.raises(DataFormatError, match="not a readable .npz"):
+    with pytest.raises(DataFormatError, match="not an .npz archive") as error:
         load_amass(bad)
+    assert "pickle" not in str(error.value)  # numpy's fallback message for non-zip files
+    truncated = tmp_path / "truncated_poses.npz"
+    np.savez(truncated, trans=np.zeros((4, 3)))
+    truncated.write_bytes(truncated.read_bytes()[:-30])  # zip signature, broken directory
+    with pytest.raises(DataFormatError, match="not a readable .npz archive|not an .npz archive"):
+        load_amass(truncated)
     with pytest.raises(DataFormatError, match="file not found"):
         load_amass(tmp_path / "absent_poses.npz")

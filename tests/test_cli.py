@@ -39,13 +39,52 @@ def test_inspect_babel(write_babel, capsys):
 def test_inspect_errors_are_clear(tmp_path, capsys):
     bad = tmp_path / "x_poses.npz"
     bad.write_text("nope")
-    assert main(["data", "inspect", str(bad)]) == 2
-    assert f"ergorl: error: {bad}: not a readable .npz archive" in capsys.readouterr().err
-    assert main(["data", "inspect", str(tmp_path / "missing.npz")]) == 2
+    assert main(["data", "inspect", str(bad)]) == 1
+    err = capsys.readouterr().err
+    assert f"ergorl: error: {bad}: not an .npz archive (no zip signature" in err and "pickle" not in err
+    assert main(["data", "inspect", str(tmp_path / "missing.npz")]) == 1
     assert "no such file" in capsys.readouterr().err
     (tmp_path / "a.txt").write_text("")
-    assert main(["data", "inspect", str(tmp_path / "a.txt")]) == 2
+    assert main(["data", "inspect", str(tmp_path / "a.txt")]) == 1
     assert "unknown file type" in capsys.readouterr().err
+
+
+def test_inspect_reports_every_path_and_fails_at_the_end(write_amass, tmp_path, capsys):
+    good = write_amass()
+    assert main(["data", "inspect", str(tmp_path / "gone.npz"), str(good), str(tmp_path / "b.txt")]) == 1
+    captured = capsys.readouterr()
+    assert "AMASS file" in captured.out and str(good) in captured.out
+    assert "gone.npz: no such file" in captured.err and "b.txt: no such file" in captured.err
+    assert "2 of 3 paths failed" in captured.err
+
+
+def test_inspect_knows_the_workflows_own_files(tmp_path, capsys):
+    import numpy as np
+
+    clip = tmp_path / "S1__walk__f00000.npz"
+    labels = np.array(["stand"] * 100 + ["bend"] * 100 + ["stand"] * 40)
+    np.savez(clip, root_orient=np.zeros((240, 3)), pose_body=np.zeros((240, 63)), trans=np.zeros((240, 3)),
+             joints=np.full((240, 24, 3), 0.9), betas=np.zeros(16), gender=np.array("female"), fps=np.array(30.0),
+             frame_actions=labels, category=np.array("stoop_bend"))
+    reference = tmp_path / "ref.npz"
+    qpos = np.zeros((240, 35))
+    qpos[:, 2] = 0.9
+    np.savez(reference, qpos=qpos, qvel=np.zeros((240, 34)), key_positions=np.zeros((240, 6, 3)),
+             static_support=np.r_[np.ones(180), np.zeros(60)].astype(bool), phase_labels=labels, fps=np.array(30.0),
+             category=np.array("crouch"))
+    assert main(["data", "inspect", str(clip), str(reference)]) == 0
+    out = capsys.readouterr().out
+    assert "clip file" in out and "240 at 30 Hz (8.00 s)" in out and "stand > bend > stand" in out
+    assert "reference" in out and "nq 35 (free root + 28 hinges)" in out and "75% of frames" in out
+
+
+def test_help_describes_the_tool(capsys):
+    import pytest
+
+    with pytest.raises(SystemExit):
+        main(["--help"])
+    out = capsys.readouterr().out
+    assert "ergonomic task-motion correction" in out and "data inspect" in out
 
 
 def test_console_script_is_installed(write_amass):

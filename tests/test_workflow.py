@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 import shutil
 import subprocess
 import sys
@@ -14,22 +15,43 @@ import pytest
 
 REPO = Path(__file__).resolve().parents[1]
 SNAKEMAKE = str(Path(sys.executable).parent / "snakemake")
+CHECKOUT = ("Snakefile", "workflow", "src", "config", "profiles")  # what a clone holds that the workflow runs
+
+
+def fresh_checkout(folder: Path) -> Path:
+    """A copy of the workflow and package sources, as a fresh clone would have them."""
+    folder.mkdir(parents=True, exist_ok=True)
+    for name in CHECKOUT:
+        source = REPO / name
+        if source.is_dir():
+            shutil.copytree(source, folder / name, ignore=shutil.ignore_patterns("__pycache__", "*.egg-info"))
+        else:
+            shutil.copy2(source, folder / name)
+    return folder
 
 
 def snakemake(workdir: Path, *args: str, check: bool = True) -> subprocess.CompletedProcess:
-    cmd = [SNAKEMAKE, "-s", str(REPO / "Snakefile"), "--cores", "2",
-           "--workflow-profile", str(REPO / "profiles" / "default"), *args]
-    result = subprocess.run(cmd, capture_output=True, text=True, cwd=workdir)
+    """Snakemake in ``workdir`` on its own Snakefile; the checkout's own ``src`` is imported."""
+    cmd = [SNAKEMAKE, "--cores", "2", "--workflow-profile", "profiles/default", *args]
+    env = {**os.environ, "PYTHONPATH": str(workdir / "src")}
+    result = subprocess.run(cmd, capture_output=True, text=True, cwd=workdir, env=env)
     if check and result.returncode != 0:
         raise AssertionError(f"snakemake failed ({result.returncode}):\n{result.stdout[-4000:]}\n{result.stderr[-6000:]}")
     return result
 
 
+def scheduled_rules(result: subprocess.CompletedProcess) -> set[str]:
+    """The rules of a dry run's plan (its "Job stats" table), without ``all``."""
+    out = result.stdout + result.stderr
+    if "Nothing to be done" in out:
+        return set()
+    table = out.split("Job stats:", 1)[1].split("\n\n", 1)[0].splitlines()[3:]
+    return {line.split()[0] for line in table if line.split() and line.split()[0] not in ("total", "all")}
+
+
 @pytest.fixture(scope="module")
 def workdir(tmp_path_factory) -> Path:
-    work = tmp_path_factory.mktemp("workflow")
-    shutil.copytree(REPO / "config", work / "config")
-    return work
+    return fresh_checkout(tmp_path_factory.mktemp("workflow") / "run")
 
 
 @pytest.mark.slow
@@ -94,17 +116,95 @@ def test_smoke_workflow_builds_everything(workdir):
 
 
 @pytest.mark.slow
-def test_rerun_is_a_no_op_and_deterministic(workdir):
-    before = pd.read_parquet(workdir / "results/clips/index.parquet")
+def test_rerun_is_a_no_op(workdir):
     result = snakemake(workdir, "all", "-n", "--configfile", "config/smoke.yaml")
     assert "Nothing to be done" in result.stdout + result.stderr
-    first = np.load(before.path.iloc[0].replace("results/", str(workdir / "results") + "/", 1)
-                    if not Path(before.path.iloc[0]).is_absolute() else before.path.iloc[0])
-    assert first["joints"].shape == (240, 24, 3)
+
+
+@pytest.fixture(scope="module")
+def moved(workdir, tmp_path_factory) -> Path:
+    """The finished run copied, metadata and timestamps included, into another folder."""
+    target = tmp_path_factory.mktemp("moved") / "elsewhere" / "run"
+    shutil.copytree(workdir, target, symlinks=True)  # copy2: keeps mtimes
+    return target
+
+
+@pytest.mark.slow
+def test_a_moved_checkout_has_nothing_to_do(moved):
+    result = snakemake(moved, "all", "-n", "--configfile", "config/smoke.yaml")
+    assert "Nothing to be done" in result.stdout + result.stderr, result.stdout[-3000:]
+
+
+RISK_RULES = {"risk_windows", "train_teacher", "calibrate_teacher", "distill_student", "evaluate_risk"}
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("module, expected", [
+    ("risk/reba.py", RISK_RULES),  # imported by risk_windows only; the rest follow from its output
+    ("risk/evaluation.py", {"evaluate_risk"}),
+    ("sim/render.py", {"postures"}),
+    ("data/babel.py", None),  # clips and everything after it, not the embedded generators
+])
+def test_touching_a_module_reruns_exactly_its_rules(moved, module, expected):
+    path = moved / "src" / "ergorl" / module
+    before = path.stat().st_mtime
+    try:
+        os.utime(path, (before + 10, before + 10))
+        rules = scheduled_rules(snakemake(moved, "all", "-n", "--configfile", "config/smoke.yaml"))
+    finally:
+        os.utime(path, (before, before))
+    if expected is None:
+        assert "clips" in rules and "evaluate_risk" in rules and not rules & {"embedded_smpl", "embedded_dataset"}
+    else:
+        assert rules == expected
+
+
+def _comparable(path: Path):
+    """A file's content for comparison: arrays, tables, state dicts, parsed json; bytes otherwise."""
+    if path.suffix == ".npz":
+        with np.load(path, allow_pickle=False) as data:
+            return {k: data[k] for k in data.files}
+    if path.suffix == ".parquet":
+        return pd.read_parquet(path)
+    if path.suffix == ".pt":
+        import torch
+
+        return torch.load(path, weights_only=True)
+    if path.suffix == ".json":
+        payload = json.loads(path.read_text())
+        payload.pop("timing", None)  # wall-clock measurements (eval.json), machine-dependent by nature
+        return payload
+    return path.read_bytes()
+
+
+def _equal(a, b) -> bool:
+    if isinstance(a, dict):
+        return a.keys() == b.keys() and all(_equal(a[k], b[k]) for k in a)
+    if isinstance(a, pd.DataFrame):
+        return a.equals(b)
+    if isinstance(a, np.ndarray):
+        return a.shape == b.shape and a.dtype == b.dtype and np.array_equal(a, b)
+    if hasattr(a, "shape") and hasattr(a, "dtype"):  # torch tensors
+        import torch
+
+        return torch.equal(a, b)
+    return a == b
+
+
+@pytest.mark.slow
+def test_a_second_run_elsewhere_is_bit_identical(workdir, tmp_path_factory):
+    """Same config, another folder, one core instead of two: every result file equal, weights included."""
+    other = fresh_checkout(tmp_path_factory.mktemp("again") / "run")
+    snakemake(other, "all", "--configfile", "config/smoke.yaml", "--cores", "1")
+    files = sorted(p.relative_to(workdir) for p in (workdir / "results").rglob("*") if p.is_file())
+    assert len(files) > 50
+    assert files == sorted(p.relative_to(other) for p in (other / "results").rglob("*") if p.is_file())
+    differing = [str(f) for f in files if f.suffix != ".png" and not _equal(_comparable(workdir / f), _comparable(other / f))]
+    assert not differing, differing
 
 
 def test_config_errors_name_the_key(tmp_path):
-    shutil.copytree(REPO / "config", tmp_path / "config")
+    fresh_checkout(tmp_path)
     (tmp_path / "bad.yaml").write_text("clips:\n  stride_frames: fast\n")
     result = snakemake(tmp_path, "--configfile", "bad.yaml", "-n", check=False)
     assert result.returncode != 0 and "stride_frames" in result.stderr + result.stdout
@@ -114,3 +214,28 @@ def test_config_errors_name_the_key(tmp_path):
     (tmp_path / "nosmpl.yaml").write_text("body_model:\n  smpl_dir: /nonexistent/smpl\n")
     result = snakemake(tmp_path, "--configfile", "nosmpl.yaml", "-n", check=False)
     assert result.returncode != 0 and "SMPL_NEUTRAL.pkl" in result.stderr + result.stdout
+    (tmp_path / "range.yaml").write_text("scenes:\n  payload_kg: [15, 5]\n")
+    result = snakemake(tmp_path, "--configfile", "range.yaml", "-n", check=False)
+    assert result.returncode != 0 and "scenes.payload_kg: [15, 5] has low > high" in result.stderr + result.stdout
+
+
+@pytest.mark.slow
+def test_wrong_data_paths_never_reuse_stale_results(workdir):
+    """An empty AMASS folder or a missing overrides TSV is refused before any job, with the key named."""
+    empty = workdir / "empty_amass"
+    empty.mkdir(exist_ok=True)
+    (workdir / "wrong.yaml").write_text(f"data:\n  amass_root: {empty}\n  babel_dir: {workdir / 'results/data/babel'}\n"
+                                        f"subjects:\n  overrides_tsv: {workdir / 'nope.tsv'}\n")
+    result = snakemake(workdir, "all", "-n", "--configfile", "config/smoke.yaml", "wrong.yaml", check=False)
+    out = result.stdout + result.stderr
+    assert result.returncode != 0 and "data.amass_root" in out and "subjects.overrides_tsv" in out
+    assert "Nothing to be done" not in out
+
+
+@pytest.mark.slow
+def test_switching_the_overrides_file_reruns_the_subjects(workdir):
+    table = workdir / "overrides.tsv"
+    table.write_text((workdir / "results/data/subject_overrides.tsv").read_text())
+    (workdir / "switch.yaml").write_text(f"subjects:\n  overrides_tsv: {table}\n")
+    result = snakemake(workdir, "all", "-n", "--configfile", "config/smoke.yaml", "switch.yaml")
+    assert "subjects" in scheduled_rules(result)

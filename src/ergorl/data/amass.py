@@ -32,6 +32,9 @@ N_BODY_POSE = 63  # SMPL joints 1..21, axis-angle
 def _read_npz(path: Path) -> dict[str, np.ndarray]:
     if not path.is_file():
         raise DataFormatError(path, "file not found", "check data.amass_root and the BABEL feat_p")
+    if not zipfile.is_zipfile(path):  # before numpy, whose fallback reports a pickle instead
+        raise DataFormatError(path, "not an .npz archive (no zip signature; an .npz is a zip of .npy arrays)",
+                              "re-download or re-export the file")
     try:
         with np.load(path, allow_pickle=False) as npz:
             return {key: value for key in npz.files if (value := _plain_array(npz, key)) is not None}

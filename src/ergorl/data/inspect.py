@@ -1,7 +1,13 @@
-"""Readable summaries of AMASS and BABEL files (``ergorl data inspect``)."""
+"""Readable summaries of the files ErgoRL reads and writes (``ergorl data inspect``).
+
+Recognised: AMASS motion files (SMPL+H ``_poses.npz``, SMPL-X ``_stageii.npz``), BABEL json, and
+the workflow's own clip (``results/clips/data/*.npz``) and retargeted reference
+(``results/retarget/data/*.npz``) files, told apart by their arrays.
+"""
 
 from __future__ import annotations
 
+import zipfile
 from collections import Counter
 from pathlib import Path
 
@@ -10,6 +16,10 @@ import numpy as np
 from ergorl.data.amass import load_amass
 from ergorl.data.babel import load_babel_file
 from ergorl.errors import DataFormatError
+
+CLIP_KEYS = frozenset({"root_orient", "pose_body", "trans", "joints", "frame_actions", "category"})
+REFERENCE_KEYS = frozenset({"qpos", "qvel", "key_positions", "category"})
+HELP = "expected an AMASS .npz, a BABEL .json, or a clip / reference .npz written by the workflow"
 
 
 def summarize_amass(path: Path) -> str:
@@ -25,6 +35,43 @@ def summarize_amass(path: Path) -> str:
         f"betas ({m.betas.size})  {betas}",
         f"root height  {m.trans[:, 2].min():.3f} .. {m.trans[:, 2].max():.3f} m (z-up)",
     ])
+
+
+def _phases(labels: np.ndarray) -> str:
+    runs = [str(labels[0])] if len(labels) else []
+    for label in labels[1:]:
+        if str(label) != runs[-1]:
+            runs.append(str(label))
+    return " > ".join(label or "-" for label in runs)
+
+
+def summarize_clip(path: Path, arrays: dict[str, np.ndarray]) -> str:
+    joints, fps = arrays["joints"], float(arrays["fps"])
+    return "\n".join([
+        f"clip file    {path} (rule clips)",
+        f"category     {arrays['category']}",
+        f"frames       {len(joints)} at {fps:g} Hz ({len(joints) / fps:.2f} s)",
+        f"gender       {arrays['gender']}",
+        f"joints       {joints.shape[1]} SMPL joints, pelvis height {joints[:, 0, 2].min():.3f} .. "
+        f"{joints[:, 0, 2].max():.3f} m",
+        f"phases       {_phases(arrays['frame_actions'])}",
+    ])
+
+
+def summarize_reference(path: Path, arrays: dict[str, np.ndarray]) -> str:
+    qpos = arrays["qpos"]
+    fps = float(arrays["fps"]) if "fps" in arrays else float("nan")
+    lines = [
+        f"reference    {path} (rule retarget)",
+        f"category     {arrays['category']}",
+        f"frames       {len(qpos)} at {fps:g} Hz, nq {qpos.shape[1]} (free root + {qpos.shape[1] - 7} hinges)",
+        f"root height  {qpos[:, 2].min():.3f} .. {qpos[:, 2].max():.3f} m",
+    ]
+    if "static_support" in arrays:
+        lines.append(f"static       {float(np.mean(arrays['static_support'])):.0%} of frames with the COM over the soles")
+    if "phase_labels" in arrays:
+        lines.append(f"phases       {_phases(arrays['phase_labels'])}")
+    return "\n".join(lines)
 
 
 def summarize_babel(path: Path) -> str:
@@ -43,13 +90,30 @@ def summarize_babel(path: Path) -> str:
     return "\n".join(lines)
 
 
+def _summarize_npz(path: Path) -> str:
+    if not zipfile.is_zipfile(path):  # numpy would report a pickle for any non-zip file
+        raise DataFormatError(path, "not an .npz archive (no zip signature; an .npz is a zip of .npy arrays)", HELP)
+    try:
+        with np.load(path, allow_pickle=False) as npz:
+            keys = set(npz.files)
+            arrays = {k: npz[k] for k in keys & (CLIP_KEYS | REFERENCE_KEYS | {"fps", "gender", "static_support",
+                                                                              "phase_labels"})}
+    except (zipfile.BadZipFile, OSError, ValueError, EOFError) as exc:
+        raise DataFormatError(path, f"not a readable .npz archive ({exc})", HELP) from exc
+    if CLIP_KEYS <= keys:
+        return summarize_clip(path, arrays)
+    if REFERENCE_KEYS <= keys:
+        return summarize_reference(path, arrays)
+    return summarize_amass(path)
+
+
 def summarize(path: str | Path) -> str:
-    """Summary of an AMASS ``.npz`` or a BABEL ``.json``; raises :class:`DataFormatError` otherwise."""
+    """Summary of one file; raises :class:`DataFormatError` naming the file and the problem."""
     path = Path(path)
     if not path.exists():
-        raise DataFormatError(path, "no such file", "give the path of an AMASS .npz or a BABEL .json")
+        raise DataFormatError(path, "no such file", HELP)
     if path.suffix == ".npz":
-        return summarize_amass(path)
+        return _summarize_npz(path)
     if path.suffix == ".json":
         return summarize_babel(path)
-    raise DataFormatError(path, f"unknown file type {path.suffix!r}", "expected an AMASS .npz or a BABEL .json")
+    raise DataFormatError(path, f"unknown file type {path.suffix!r}", HELP)
