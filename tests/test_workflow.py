@@ -149,7 +149,7 @@ def test_touching_a_module_reruns_exactly_its_rules(moved, module, expected):
     path = moved / "src" / "ergorl" / module
     before = path.stat().st_mtime
     try:
-        os.utime(path, (before + 10, before + 10))
+        path.touch()  # newer than every output
         rules = scheduled_rules(snakemake(moved, "all", "-n", "--configfile", "config/smoke.yaml"))
     finally:
         os.utime(path, (before, before))

@@ -33,7 +33,6 @@ import json
 import logging
 import zlib
 from collections.abc import Mapping
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -41,11 +40,12 @@ from typing import Any
 import numpy as np
 import pandas as pd
 from scipy.interpolate import CubicSpline
-from tqdm import tqdm
+from sklearn.model_selection import GroupShuffleSplit
 
 from ergorl.risk.features import (
     FEATURE_BLOCKS, EpisodeContext, FeatureSpec, FrameBlock, to_unit, window_features,
 )
+from ergorl.parallel import map_isolated
 from ergorl.rates import CONTROL_DT_S
 from ergorl.risk.posture import BodyIndex, read_state
 from ergorl.sim.executor import Executor
@@ -177,15 +177,20 @@ def _clip_windows(args: tuple) -> tuple[list[dict], list[str]]:
 def assign_split(clip_split: np.ndarray, subject_id: np.ndarray, split_by: str, val_subject_fraction: float,
                  seed: int) -> np.ndarray:
     """The train/val label of each window: its clip's split, or ``"val"`` for the windows of a
-    seeded random ``val_subject_fraction`` of the subjects (at least one, never all)."""
+    seeded random ``val_subject_fraction`` of the subjects (at least one, never all; sklearn's
+    :class:`~sklearn.model_selection.GroupShuffleSplit` with the subjects as groups)."""
     if split_by == "clip":
         return np.asarray(clip_split)
-    subjects = sorted(set(subject_id.tolist()))
-    if len(subjects) < 2:
+    subject_id = np.asarray(subject_id)
+    n_subjects = len(set(subject_id.tolist()))
+    if n_subjects < 2:
         raise ValueError("risk.split_by: subject needs at least two subjects")
-    n_val = min(max(1, int(round(val_subject_fraction * len(subjects)))), len(subjects) - 1)
-    held_out = set(np.random.default_rng([seed, 11]).choice(subjects, size=n_val, replace=False).tolist())
-    return np.where(np.isin(subject_id, list(held_out)), "val", "train")
+    n_val = min(max(1, int(round(val_subject_fraction * n_subjects))), n_subjects - 1)
+    splitter = GroupShuffleSplit(n_splits=1, test_size=n_val, random_state=seed)
+    _, val_rows = next(splitter.split(subject_id, groups=subject_id))
+    split = np.full(len(subject_id), "train", dtype=object)
+    split[val_rows] = "val"
+    return split.astype(str)
 
 
 def window_ends(n_frames: int, window: int, stride: int) -> list[int]:
@@ -209,20 +214,14 @@ def build_windows(retarget_index: pd.DataFrame, subjects: pd.DataFrame, humanoid
     jobs = [(row, {**subject_rows[row["subject_id"]], "subject_id": row["subject_id"]},
              str(Path(humanoid_dir) / f"{row['subject_id']}.xml"), settings, spec, scene_settings, limits, seed)
             for row in retarget_index.to_dict("records")]
-    records, meta, failed, short = [], [], [], []
-    with ProcessPoolExecutor(max_workers=max(1, threads)) as pool:
-        futures = [pool.submit(_clip_windows, job) for job in jobs]
-        for job, future in tqdm(zip(jobs, futures), total=len(jobs), desc="risk windows", unit="clip", mininterval=2.0):
-            row = job[0]
-            try:
-                windows, too_short = future.result()
-            except Exception as exc:  # one bad clip never kills the run
-                log.exception("risk windows of %s failed", row["clip_id"])
-                failed.append(f"{row['clip_id']}: {type(exc).__name__}: {exc}")
-                continue
-            records += windows
-            short += too_short
-            meta += [(row["clip_id"], row["subject_id"], row["category"], row["split"])] * len(windows)
+    records, meta, short = [], [], []
+    mapped = map_isolated(_clip_windows, jobs, lambda job: job[0]["clip_id"], threads, "risk windows")
+    for job, (windows, too_short) in mapped.done:
+        row = job[0]
+        records += windows
+        short += too_short
+        meta += [(row["clip_id"], row["subject_id"], row["category"], row["split"])] * len(windows)
+    failed = [f"{f.name}: {f.reason}" for f in mapped.failed]
     if not records:
         raise RuntimeError("no risk window could be collected; see the log")
     clip_id, subject_id, category, clip_split = (np.array(column) for column in zip(*meta))
