@@ -27,6 +27,6 @@ rule all:
         rules.retarget.output.index,
         rules.postures.output.postures,
         rules.reference_rollouts.output.summary,
-        rules.reference_rollouts.output.figure,
+        rules.rto_terminations_figure.output.figure,
         rules.evaluate_risk.output.report,
-        rules.evaluate_risk.output.figure,
+        rules.risk_calibration_figure.output.figure,

@@ -1,4 +1,4 @@
-# Report stage: figures and tables (Figure 2 and the retargeting check so far).
+# Report stage: figures and tables (Figure 2, the retargeting check, the RTO outcomes and the risk calibration).
 
 
 rule postures:
@@ -17,3 +17,38 @@ rule postures:
         mem_mb=2000,
     script:
         "../scripts/postures.py"
+
+
+rule rto_terminations_figure:
+    """Outcome shares per category and peak L5/S1 compression of the RTO episodes, NIOSH limits from config."""
+    input:
+        rollouts=rules.reference_rollouts.output.rollouts,
+        code=code_inputs("rto_terminations_figure"),
+    output:
+        figure="results/figures/rto_terminations.png",
+    params:
+        safety=config["safety"],
+    log:
+        "logs/report/rto_terminations_figure.log",
+    threads: 1
+    resources:
+        mem_mb=1000,
+    script:
+        "../scripts/rto_terminations_figure.py"
+
+
+rule risk_calibration_figure:
+    """Teacher calibration and held-out student-vs-teacher agreement (2-D histograms)."""
+    input:
+        calibration=rules.calibrate_teacher.output.calibration,
+        arrays=rules.evaluate_risk.output.arrays,
+        code=code_inputs("risk_calibration_figure"),
+    output:
+        figure="results/figures/risk_calibration.png",
+    log:
+        "logs/report/risk_calibration_figure.log",
+    threads: 1
+    resources:
+        mem_mb=1000,
+    script:
+        "../scripts/risk_calibration_figure.py"

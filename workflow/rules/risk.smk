@@ -110,7 +110,7 @@ rule evaluate_risk:
         code=code_inputs("evaluate_risk"),
     output:
         report="results/risk/eval.json",
-        figure="results/figures/risk_calibration.png",
+        arrays="results/risk/eval_arrays.npz",
     params:
         teacher=config["risk"]["teacher"],
         evaluation=config["risk"]["eval"],

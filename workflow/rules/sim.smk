@@ -11,7 +11,6 @@ rule reference_rollouts:
         rollouts="results/rto/rollouts.parquet",
         summary="results/rto/summary.json",
         episodes=directory("results/rto/episodes"),
-        figure="results/figures/rto_terminations.png",
     params:
         scenes=config["scenes"],
         safety=config["safety"],

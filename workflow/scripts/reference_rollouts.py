@@ -14,5 +14,5 @@ with workflow_job(snakemake.log[0], 1):
     run_reference_rollouts(
         pd.read_parquet(snakemake.input.retarget), snakemake.input.humanoids, Path(snakemake.output.rollouts).parent,
         SceneSettings.from_config(scenes), SafetyLimits.from_config(snakemake.params.safety), per_clip,
-        snakemake.params.seed, threads=snakemake.threads, figure=snakemake.output.figure,
+        snakemake.params.seed, threads=snakemake.threads,
     )

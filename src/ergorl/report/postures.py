@@ -1,5 +1,6 @@
-"""Rule ``postures``: the paper's Figure 2 (representative postures of retargeted clips) and a
-side-by-side SMPL-skeleton vs humanoid check image."""
+"""Rule ``postures``: the paper's Figure 2 (representative postures of retargeted clips, side view
+with a backdrop and a 1 m scale pole) and the SMPL-skeleton vs humanoid check image
+(:mod:`ergorl.report.retarget_check`)."""
 
 from __future__ import annotations
 
@@ -7,25 +8,21 @@ import logging
 from dataclasses import dataclass
 from pathlib import Path
 
-import matplotlib
+import mujoco
+import numpy as np
+import pandas as pd
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import mujoco  # noqa: E402
-import numpy as np  # noqa: E402
-import pandas as pd  # noqa: E402
-
-from ergorl.sim.render import render_states  # noqa: E402
-from ergorl.sim.retarget import KEYPOINTS  # noqa: E402
+from ergorl.report.canvas import plt, save_figure
+from ergorl.report.retarget_check import plot_retarget_check
+from ergorl.report.skeleton import heading_rad, trunk_flexion_deg
+from ergorl.sim.render import Ruler, render_states
 
 log = logging.getLogger(__name__)
 
-K = {name: i for i, name in enumerate(KEYPOINTS)}
-# Skeleton lines over the retargeting keypoints (SMPL targets and humanoid sites alike).
-BONES = [("pelvis", f"{s}_thigh") for s in ("left", "right")] + [
-    (f"{s}_{a}", f"{s}_{b}") for s in ("left", "right")
-    for a, b in (("thigh", "shin"), ("shin", "foot"), ("foot", "toe"), ("upper_arm", "lower_arm"), ("lower_arm", "hand"))
-] + [("left_upper_arm", "right_upper_arm")]
+RULER = Ruler(length_m=1.0, band_m=0.25, offset_m=-0.8)
+SIDE_ELEVATION_DEG = -6.0
+CAMERA_DISTANCE_M = 3.4
+LOOKAT_HEIGHT_M = 1.0  # frames -0.4 to 2.4 m: room for raised hands
 
 
 @dataclass(frozen=True)
@@ -42,6 +39,36 @@ PANELS = (
 )
 
 
+@dataclass(frozen=True)
+class Example:
+    """One panel's clip and frame, with what the figures show of it."""
+
+    panel: Panel
+    subject_id: str
+    path: str
+    frame: int
+    qpos: np.ndarray
+    targets: np.ndarray  # (keypoints, 3) SMPL targets at the frame
+    achieved: np.ndarray  # (keypoints, 3) humanoid keypoints at the frame
+
+    @property
+    def title(self) -> str:
+        return self.panel.title
+
+    @property
+    def heading(self) -> float:
+        return heading_rad(self.qpos)
+
+    @property
+    def side_azimuth_deg(self) -> float:
+        """MuJoCo camera azimuth that views the body from its left side (facing right in the image)."""
+        return float(np.degrees(self.heading)) + 90.0
+
+    @property
+    def trunk_flexion_deg(self) -> float:
+        return trunk_flexion_deg(self.achieved)
+
+
 def representative_frame(reference: dict, score: str) -> int:
     keys = reference["key_positions"]  # right_hand, left_hand, right_foot, left_foot, head
     if score == "lowest_head":
@@ -51,8 +78,8 @@ def representative_frame(reference: dict, score: str) -> int:
     return int(np.argmax(keys[:, :2, 2].max(axis=1)))
 
 
-def pick_examples(index: pd.DataFrame) -> list[tuple[Panel, pd.Series, int]]:
-    """The most pronounced frame of each panel's category over the retargeted clips (train split first)."""
+def pick_examples(index: pd.DataFrame) -> list[Example]:
+    """The most pronounced frame of each panel's category over the retargeted clips (first 20 per category)."""
     picks = []
     for panel in PANELS:
         rows = index[index.category == panel.category]
@@ -66,58 +93,43 @@ def pick_examples(index: pd.DataFrame) -> list[tuple[Panel, pd.Series, int]]:
             value = {"lowest_head": -ref["key_positions"][t, 4, 2], "lowest_pelvis": -ref["qpos"][t, 2],
                      "highest_hand": ref["key_positions"][t, :2, 2].max()}[panel.score]
             if best is None or value > best[0]:
-                best = (value, row, t)
-        picks.append((panel, best[1], best[2]))
+                best = (value, Example(panel, row.subject_id, row.path, t, ref["qpos"][t], ref["targets"][t],
+                                       ref["achieved"][t]))
+        picks.append(best[1])
     return picks
 
 
-def _skeleton(ax, points: np.ndarray, colour: str, label: str) -> None:
-    for a, b in BONES:
-        seg = points[[K[a], K[b]]]
-        ax.plot(seg[:, 0], seg[:, 1], seg[:, 2], color=colour, lw=2)
-    neck = 0.5 * (points[K["left_upper_arm"]] + points[K["right_upper_arm"]])
-    for a, b in ((points[K["pelvis"]], neck), (neck, points[K["head_centre"]])):
-        ax.plot(*np.stack([a, b]).T, color=colour, lw=2)
-    ax.scatter(*points.T, color=colour, s=10, label=label)
+def render_side_views(examples: list[Example], humanoid_dir: str | Path, width: int = 480,
+                      height: int = 640) -> list[np.ndarray]:
+    """Side-view render of each example's humanoid (backdrop, scale pole behind the body)."""
+    images = []
+    for ex in examples:
+        model = mujoco.MjModel.from_xml_path(str(Path(humanoid_dir) / f"{ex.subject_id}.xml"))
+        images += render_states(model, [ex.qpos], width, height, azimuth=ex.side_azimuth_deg,
+                                elevation=SIDE_ELEVATION_DEG, distance=CAMERA_DISTANCE_M, ruler=RULER,
+                                lookat_height_m=LOOKAT_HEIGHT_M)
+    return images
+
+
+def plot_postures(examples: list[Example], images: list[np.ndarray], path: str | Path) -> Path:
+    """Figure 2: one side-view render per example, titled with subject, frame and trunk flexion."""
+    fig, axes = plt.subplots(1, len(examples), figsize=(4 * len(examples), 5.9), squeeze=False)
+    for ax, ex, image in zip(axes[0], examples, images):
+        ax.imshow(image)
+        ax.set_title(f"{ex.panel.title}\n{ex.subject_id}, frame {ex.frame}, trunk flexion {ex.trunk_flexion_deg:.0f}°",
+                     fontsize=10)
+        ax.axis("off")
+    fig.suptitle("Representative whole-body postures (retargeted, MuJoCo, side view)")
+    fig.text(0.5, 0.015, f"Scale pole: {RULER.length_m:g} m in {100 * RULER.band_m:.0f} cm bands; "
+             "trunk flexion: pelvis-neck line from vertical", ha="center", fontsize=9, color="0.3")
+    fig.tight_layout(rect=(0, 0.035, 1, 0.95))
+    return save_figure(fig, path, dpi=120)
 
 
 def write_posture_figures(retarget_index: pd.DataFrame, humanoid_dir: str | Path, postures_png: str | Path,
                           check_png: str | Path) -> None:
-    picks = pick_examples(retarget_index)
-    renders = []
-    for panel, row, t in picks:
-        model = mujoco.MjModel.from_xml_path(str(Path(humanoid_dir) / f"{row.subject_id}.xml"))
-        renders.append(render_states(model, [np.load(row.path)["qpos"][t]])[0])
-    fig, axes = plt.subplots(1, len(picks), figsize=(4 * len(picks), 5.6))
-    for ax, (panel, row, t), image in zip(np.atleast_1d(axes), picks, renders):
-        ax.imshow(image)
-        ax.set_title(f"{panel.title}\n{row.subject_id}, frame {t}", fontsize=10)
-        ax.axis("off")
-    fig.suptitle("Representative whole-body postures (retargeted, MuJoCo)")
-    fig.tight_layout(rect=(0, 0, 1, 0.95))
-    fig.savefig(postures_png, dpi=120)
-    plt.close(fig)
-
-    fig = plt.figure(figsize=(4 * len(picks), 9))
-    for i, ((panel, row, t), image) in enumerate(zip(picks, renders)):
-        ref = np.load(row.path)
-        ax = fig.add_subplot(2, len(picks), i + 1, projection="3d")
-        _skeleton(ax, ref["targets"][t], "tab:orange", "SMPL joints")
-        _skeleton(ax, ref["achieved"][t], "tab:blue", "humanoid")
-        centre = ref["targets"][t].mean(axis=0)
-        for setter, c in zip((ax.set_xlim, ax.set_ylim), centre[:2]):
-            setter(c - 0.9, c + 0.9)
-        ax.set_zlim(0, 1.8)
-        ax.view_init(elev=10, azim=-135)
-        err = np.linalg.norm(ref["achieved"][t] - ref["targets"][t], axis=-1).mean() * 100
-        ax.set_title(f"{panel.title}: mean keypoint error {err:.1f} cm", fontsize=9)
-        if i == 0:
-            ax.legend(loc="upper left", fontsize=8)
-        ax2 = fig.add_subplot(2, len(picks), len(picks) + i + 1)
-        ax2.imshow(image)
-        ax2.axis("off")
-    fig.suptitle("Retargeting check: SMPL skeleton (orange) vs humanoid keypoints (blue), and the humanoid")
-    fig.tight_layout()
-    fig.savefig(check_png, dpi=110)
-    plt.close(fig)
-    log.info("wrote %s and %s", postures_png, check_png)
+    """Figure 2 and the retargeting check image of the same examples."""
+    examples = pick_examples(retarget_index)
+    images = render_side_views(examples, humanoid_dir)
+    plot_postures(examples, images, postures_png)
+    plot_retarget_check(examples, images, check_png)

@@ -1,4 +1,5 @@
-"""Held-out evaluation of the risk models (``results/risk/eval.json``) and its figure.
+"""Held-out evaluation of the risk models (``results/risk/eval.json``) and the arrays its figure
+needs (``results/risk/eval_arrays.npz``, drawn by :mod:`ergorl.report.risk_calibration`).
 
 On the validation windows (clips never seen in training):
 
@@ -21,17 +22,13 @@ import time
 from collections.abc import Callable
 from pathlib import Path
 
-import matplotlib
+import numpy as np
+import torch
+from sklearn import metrics
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-import torch  # noqa: E402
-from sklearn import metrics  # noqa: E402
-
-from ergorl.risk.features import to_reba  # noqa: E402
-from ergorl.risk.models import Calibration, load_student, load_teacher  # noqa: E402
-from ergorl.risk.training import load_windows  # noqa: E402
+from ergorl.risk.features import to_reba
+from ergorl.risk.models import load_student, load_teacher
+from ergorl.risk.training import load_windows
 
 log = logging.getLogger(__name__)
 
@@ -54,9 +51,11 @@ def median_seconds(fn: Callable[[], object], repeats: int) -> float:
 
 
 def evaluate_risk(teacher_path: str | Path, calibration_path: str | Path, student_path: str | Path,
-                  windows_path: str | Path, targets_path: str | Path, figure_path: str | Path, eval_samples: int,
+                  windows_path: str | Path, targets_path: str | Path, arrays_path: str | Path, eval_samples: int,
                   target_samples: int, timing_repeats: int, seed: int) -> dict:
-    """All held-out numbers (see the module docstring); writes the figure."""
+    """All held-out numbers (see the module docstring); writes the figure's arrays to ``arrays_path``:
+    raw teacher samples of up to 500 held-out windows with their rule u, and per held-out window the
+    teacher's and the student's mu and rho."""
     teacher = load_teacher(teacher_path, calibration_path)
     student = load_student(student_path)
     calibration = teacher.calibration
@@ -111,32 +110,10 @@ def evaluate_risk(teacher_path: str | Path, calibration_path: str | Path, studen
         and report["calibration"]["max"] <= 1,
         "student_100x_cheaper": speedup >= ACCEPTANCE["speedup"],
     }
-    plot_risk_calibration(calibration, teacher.sample_raw(x[:500], 4, generator), rule_u[:500], mu, mu_hat, rho,
-                          rho_hat, figure_path)
+    np.savez_compressed(arrays_path, raw_samples=teacher.sample_raw(x[:500], 4, generator), raw_rule_u=rule_u[:500],
+                        mu=mu, mu_hat=mu_hat, rho=rho, rho_hat=rho_hat)
     log.info("risk eval: student R2(mu) %.3f, MAE(rho) %.4f; teacher R2 vs rule %.3f, spread %.3f; speedup %.0fx",
              report["student_vs_teacher"]["r2_mu"], report["student_vs_teacher"]["mae_rho"],
              report["teacher"]["r2_mu_vs_rule"], report["teacher"]["mean_sample_std"], speedup)
     return report
 
-
-def plot_risk_calibration(calibration: Calibration, raw_samples: np.ndarray, rule_u: np.ndarray, mu: np.ndarray,
-                          mu_hat: np.ndarray, rho: np.ndarray, rho_hat: np.ndarray, path: str | Path) -> None:
-    """Calibration curve over (raw sample, rule u) pairs; student vs teacher mu and rho."""
-    fig, axes = plt.subplots(1, 3, figsize=(14, 4.2))
-    ax = axes[0]
-    ax.scatter(raw_samples.ravel(), np.repeat(rule_u, raw_samples.shape[1]), s=3, alpha=0.25, color="grey",
-               label="raw teacher sample vs rule u")
-    grid = np.linspace(calibration.raw_knots[0], calibration.raw_knots[-1], 400)
-    ax.plot(grid, calibration(grid), color="C3", lw=2, label="monotone calibration")
-    ax.plot(grid, np.clip((grid - 1) / 14, 0, 1), color="C0", ls="--", lw=1, label="linear (REBA - 1) / 14")
-    ax.set(xlabel="raw teacher risk (REBA-like units)", ylabel="calibrated u", title="Teacher calibration")
-    ax.legend(fontsize=8, loc="upper left")
-    for ax, truth, pred, name in ((axes[1], mu, mu_hat, "mean risk mu"), (axes[2], rho, rho_hat, "tail probability rho")):
-        ax.scatter(truth, pred, s=4, alpha=0.35)
-        lo, hi = float(min(truth.min(), pred.min())), float(max(truth.max(), pred.max()))
-        ax.plot([lo, hi], [lo, hi], color="k", lw=1)
-        ax.set(xlabel=f"teacher {name}", ylabel=f"student {name}", title=f"Student vs teacher: {name} (held out)")
-    fig.tight_layout()
-    Path(path).parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=120)
-    plt.close(fig)

@@ -63,9 +63,9 @@ def _clip_episodes(args: tuple) -> list[dict]:
 
 def run_reference_rollouts(retarget_index: pd.DataFrame, humanoid_dir: str | Path, out_dir: str | Path,
                            scene_settings: SceneSettings, limits: SafetyLimits, per_clip: int, seed: int,
-                           threads: int = 1, figure: str | Path | None = None) -> pd.DataFrame:
-    """Play every clip in ``per_clip`` scenes; returns and writes the episode table, the summary
-    and (if ``figure`` is given) a summary figure."""
+                           threads: int = 1) -> pd.DataFrame:
+    """Play every clip in ``per_clip`` scenes; returns and writes the episode table and the summary
+    (figure: :mod:`ergorl.report.rto_terminations`)."""
     out_dir = Path(out_dir)
     episodes_dir = out_dir / "episodes"
     episodes_dir.mkdir(parents=True, exist_ok=True)
@@ -89,8 +89,6 @@ def run_reference_rollouts(retarget_index: pd.DataFrame, humanoid_dir: str | Pat
     summary = summarise_rollouts(table, limits)
     summary["clips_failed"] = len(failed)
     (out_dir / "summary.json").write_text(json.dumps(summary, indent=2))
-    if figure is not None:
-        plot_rollout_summary(table, figure, limits.lumbar_action_limit_n, limits.lumbar_limit_n)
     log.info("RTO: %d episodes, success %.2f, reasons %s", len(table), summary["success_rate"], summary["termination_reasons"])
     return table
 
@@ -115,26 +113,3 @@ def summarise_rollouts(table: pd.DataFrame, limits: SafetyLimits) -> dict:
         "clearance_violation_episodes": round(float((table.clearance_violations > 0).mean()), 4),
     }
 
-
-def plot_rollout_summary(table: pd.DataFrame, path: str | Path, action_limit_n: float, limit_n: float) -> None:
-    """Termination reasons per category (stacked shares) and the peak L5/S1 distribution."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    shares = pd.crosstab(table.category, table.termination_reason, normalize="index")
-    fig, (left, right) = plt.subplots(1, 2, figsize=(12, 4.5))
-    shares.plot.barh(stacked=True, ax=left, colormap="tab10", width=0.75)
-    left.set_xlabel("share of episodes")
-    left.set_title(f"RTO outcome per category (success {table.success.mean():.2f}, n={len(table)})")
-    left.legend(fontsize=8, loc="lower right")
-    right.hist(table.peak_l5s1_n, bins=30, color="tab:gray")
-    for value, label, colour in ((action_limit_n, "action limit", "tab:orange"), (limit_n, "limit", "tab:red")):
-        right.axvline(value, color=colour, ls="--", label=f"{label} {value:.0f} N")
-    right.set_xlabel("peak L5/S1 compression per episode (N)")
-    right.set_ylabel("episodes")
-    right.legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
