@@ -75,7 +75,7 @@ def clipped_range(values: np.ndarray, percentile: float = CLIP_PERCENTILE,
     if values.size == 0:
         upper = max(keep_visible, default=1.0) * margin
         return ClippedRange(upper, 0, float("nan"))
-    upper = max(float(np.percentile(values, percentile)), *(v * margin for v in keep_visible))
+    upper = max([float(np.percentile(values, percentile)), *(v * margin for v in keep_visible)])
     return ClippedRange(upper, int((values > upper).sum()), float(values.max()))
 
 
@@ -121,7 +121,13 @@ def plot_rto_terminations(table: pd.DataFrame, path: str | Path, action_limit_n:
     return save_figure(fig, path, dpi=110)
 
 
+def niosh_limits(safety: Mapping[str, Any] | None) -> tuple[float, float]:
+    """(action limit, maximum permissible limit) of L5/S1 compression in N from the ``safety``
+    config section (the package defaults, 3400 N and 6400 N, where it does not set them)."""
+    limits = SafetyLimits.from_config(safety)
+    return limits.lumbar_action_limit_n, limits.lumbar_limit_n
+
+
 def write_rto_terminations(rollouts: str | Path, figure: str | Path, safety: Mapping[str, Any] | None) -> Path:
     """The figure from the stage's episode table, limits from the ``safety`` config section."""
-    limits = SafetyLimits.from_config(safety)
-    return plot_rto_terminations(pd.read_parquet(rollouts), figure, limits.lumbar_action_limit_n, limits.lumbar_limit_n)
+    return plot_rto_terminations(pd.read_parquet(rollouts), figure, *niosh_limits(safety))
