@@ -60,7 +60,8 @@ def test_keypoint_error_in_cm():
 def examples() -> list[Example]:
     bent = standing_points()
     bent[[K["left_upper_arm"], K["right_upper_arm"]], 0] = 0.4
-    return [Example(panel, "S1", "unused.npz", 3, yaw_qpos(0.3 * i), bent, bent + 0.01) for i, panel in enumerate(PANELS)]
+    return [Example(panel, "S1", "unused.npz", 3, yaw_qpos(0.3 * i), bent, bent + 0.01)
+            for i, panel in enumerate(PANELS)]
 
 
 def test_figures_are_pngs_of_the_expected_size(tmp_path):

@@ -69,4 +69,5 @@ def test_figure_is_a_png_of_the_expected_size(tmp_path):
     assert image[..., :3].std() > 0.05  # something drawn
     rollouts = tmp_path / "rollouts.parquet"
     episodes(seed=1).to_parquet(rollouts)
-    assert mpimg.imread(write_rto_terminations(rollouts, tmp_path / "w.png", {"lumbar_limit_n": 6400})).shape[:2] == (572, 1430)
+    written = write_rto_terminations(rollouts, tmp_path / "w.png", {"lumbar_limit_n": 6400})
+    assert mpimg.imread(written).shape[:2] == (572, 1430)

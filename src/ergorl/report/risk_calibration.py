@@ -109,7 +109,8 @@ def plot_risk_calibration(calibration: Calibration, raw_samples: np.ndarray, raw
 
     ax = axes[0, 1]
     grid = np.linspace(x0, x1, 400)
-    ax.plot(grid, calibration(grid), color="C3", lw=2, label=f"monotone calibration ({calibration.method}, {len(knots)} knots)")
+    ax.plot(grid, calibration(grid), color="C3", lw=2,
+            label=f"monotone calibration ({calibration.method}, {len(knots)} knots)")
     ax.plot(grid, np.clip((grid - 1) / 14, 0, 1), color="C0", ls="--", lw=1, label="linear (REBA - 1) / 14")
     ax.plot(knots, calibration(knots), "o", color="C3", ms=3)
     ax.set(xlabel="raw teacher risk (REBA-like units)", ylabel="calibrated u", xlim=(x0, x1), ylim=(-0.02, 1.02))

@@ -10,9 +10,9 @@ from ergorl.sim.retarget import KEYPOINTS
 K = {name: i for i, name in enumerate(KEYPOINTS)}
 # Skeleton lines over the retargeting keypoints; the trunk (pelvis - neck - head) is added by
 # :func:`segments`, the neck being the midpoint of the shoulders.
+LIMB_CHAINS = (("thigh", "shin"), ("shin", "foot"), ("foot", "toe"), ("upper_arm", "lower_arm"), ("lower_arm", "hand"))
 BONES = [("pelvis", f"{s}_thigh") for s in ("left", "right")] + [
-    (f"{s}_{a}", f"{s}_{b}") for s in ("left", "right")
-    for a, b in (("thigh", "shin"), ("shin", "foot"), ("foot", "toe"), ("upper_arm", "lower_arm"), ("lower_arm", "hand"))
+    (f"{s}_{a}", f"{s}_{b}") for s in ("left", "right") for a, b in LIMB_CHAINS
 ] + [("left_upper_arm", "right_upper_arm")]
 
 
