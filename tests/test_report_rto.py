@@ -49,10 +49,14 @@ def test_outcome_shares_per_category_success_first():
 def test_clipped_range_counts_values_beyond_the_percentile():
     values = np.r_[np.arange(1, 101) * 10.0, 50_000.0, np.nan]  # 10 ... 1000, one outlier, a NaN
     cut = clipped_range(values, percentile=99.0)
-    assert cut.upper == pytest.approx(1000.0) and cut.n_beyond == 1 and cut.max_value == 50_000.0
+    assert cut.upper == pytest.approx(1000.0) and cut.n_beyond == 1 and cut.max_value == 50_000.0 and cut.rule == "p99"
     widened = clipped_range(values, 99.0, keep_visible=(3400.0, 6400.0), margin=1.05)
     assert widened.upper == pytest.approx(6720.0) and widened.n_beyond == 1  # both limit lines stay on the axis
     assert clipped_range(values, 99.0, keep_visible=(60_000.0,)).n_beyond == 0
+    spikes = np.r_[np.linspace(1000.0, 5000.0, 30), [1e5] * 6]  # 17 % outliers: p99 is one of them
+    fenced = clipped_range(spikes, 99.0)
+    q1, q3 = 1000 + 8.75 * 4000 / 29, 1000 + 26.25 * 4000 / 29
+    assert fenced.upper == pytest.approx(q3 + 3 * (q3 - q1)) and fenced.n_beyond == 6 and fenced.rule == "Q3 + 3 IQR"
     empty = clipped_range(np.array([np.nan]), keep_visible=(6400.0,), margin=1.0)
     assert empty.upper == 6400.0 and empty.n_beyond == 0
 

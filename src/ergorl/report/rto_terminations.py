@@ -36,6 +36,7 @@ OUTCOME_COLOURS = {SUCCESS: "#4daf4a", "physics divergence": "#999999", "joint l
                    "fall": "#e41a1c", "non-foot contact": "#ff7f00", "L5/S1 overload": "#a65628",
                    "support lost": "#f781bf", "COM outside support": "#377eb8"}
 CLIP_PERCENTILE = 99.0
+FENCE_IQR = 3.0  # Tukey's far-out fence: Q3 + 3 IQR
 
 
 def outcome_label(reason: str) -> str:
@@ -59,31 +60,41 @@ def outcome_shares(table: pd.DataFrame) -> pd.DataFrame:
 
 @dataclass(frozen=True)
 class ClippedRange:
-    """An axis range cut at a high percentile: values above ``upper`` are counted, not drawn."""
+    """An axis range cut high in the data: values above ``upper`` are counted, not drawn;
+    ``rule`` says what set the cut."""
 
     upper: float
     n_beyond: int
     max_value: float
+    rule: str
 
 
 def clipped_range(values: np.ndarray, percentile: float = CLIP_PERCENTILE,
-                  keep_visible: tuple[float, ...] = (), margin: float = 1.05) -> ClippedRange:
-    """Upper end of a histogram axis: the ``percentile`` of ``values``, widened to show every
-    value in ``keep_visible`` (reference lines) with ``margin``; counts the values beyond it."""
+                  keep_visible: tuple[float, ...] = (), margin: float = 1.05,
+                  fence_iqr: float = FENCE_IQR) -> ClippedRange:
+    """Upper end of a histogram axis: the ``percentile`` of ``values`` (an observed value, not
+    interpolated towards an outlier) or, if lower, the fence Q3 + ``fence_iqr`` IQR (so that more
+    than 1 % of outliers cannot stretch the axis either), widened to show every value in
+    ``keep_visible`` (reference lines) with ``margin``; counts the values beyond it."""
     values = np.asarray(values, dtype=float)
     values = values[np.isfinite(values)]
     if values.size == 0:
-        upper = max(keep_visible, default=1.0) * margin
-        return ClippedRange(upper, 0, float("nan"))
-    upper = max([float(np.percentile(values, percentile)), *(v * margin for v in keep_visible)])
-    return ClippedRange(upper, int((values > upper).sum()), float(values.max()))
+        return ClippedRange(max(keep_visible, default=1.0) * margin, 0, float("nan"), "limits")
+    q1, q3 = np.percentile(values, [25.0, 75.0])
+    candidates = {f"p{percentile:g}": float(np.percentile(values, percentile, method="lower")),
+                  f"Q3 + {fence_iqr:g} IQR": float(q3 + fence_iqr * (q3 - q1))}
+    rule = min(candidates, key=candidates.get)
+    upper = candidates[rule]
+    if keep_visible and max(keep_visible) * margin > upper:
+        upper, rule = max(keep_visible) * margin, f"{margin - 1:.0%} past the {max(keep_visible):.0f} N line"
+    return ClippedRange(upper, int((values > upper).sum()), float(values.max()), rule)
 
 
 def plot_rto_terminations(table: pd.DataFrame, path: str | Path, action_limit_n: float, limit_n: float,
                           percentile: float = CLIP_PERCENTILE) -> Path:
     """Left: stacked outcome shares per category (n per category on its label, legend below the
     bars). Right: histogram of the episodes' peak L5/S1 compression with the NIOSH action and
-    maximum permissible limits, the axis cut at ``percentile`` and the episodes beyond it counted."""
+    maximum permissible limits, the axis cut by :func:`clipped_range` and the episodes beyond it counted."""
     shares = outcome_shares(table)
     counts = table.category.value_counts()
     fig, (left, right) = plt.subplots(1, 2, figsize=(13, 5.2), gridspec_kw={"width_ratios": [1.15, 1]})
@@ -102,7 +113,8 @@ def plot_rto_terminations(table: pd.DataFrame, path: str | Path, action_limit_n:
     peaks = table.peak_l5s1_n.to_numpy(dtype=float)
     cut = clipped_range(peaks, percentile, keep_visible=(action_limit_n, limit_n))
     heights, _, _ = right.hist(peaks[peaks <= cut.upper], bins=30, range=(0, cut.upper), color="#8c8c8c")
-    right.set_ylim(0, 1.4 * max(float(np.max(heights, initial=0.0)), 1.0))  # headroom for the legend
+    headroom = 1.8 if cut.n_beyond else 1.4  # room for the legend (and the note on the cut)
+    right.set_ylim(0, headroom * max(float(np.max(heights, initial=0.0)), 1.0))
     right.yaxis.set_major_locator(MaxNLocator(integer=True))
     for value, name, colour in ((action_limit_n, "NIOSH action limit", "#ff7f00"),
                                 (limit_n, "NIOSH maximum permissible limit", "#e41a1c")):
@@ -114,9 +126,10 @@ def plot_rto_terminations(table: pd.DataFrame, path: str | Path, action_limit_n:
     right.set_title(f"Peak L5/S1 compression (n={len(peaks)}, {above:.0%} above the action limit)", fontsize=11)
     right.legend(fontsize=9, loc="upper right")
     if cut.n_beyond:
-        right.annotate(f"{cut.n_beyond} episode{'s' if cut.n_beyond > 1 else ''} beyond {cut.upper:.0f} N "
-                       f"(axis cut at p{percentile:g}; max {cut.max_value:.0f} N)",
-                       xy=(0.99, 0.78), xycoords="axes fraction", ha="right", fontsize=9, color="#444444")
+        right.annotate(f"{cut.n_beyond} episode{'s' if cut.n_beyond > 1 else ''} beyond {cut.upper:.0f} N, "
+                       f"max {cut.max_value:.0f} N\n(axis ends at {cut.rule})",
+                       xy=(0.98, 0.80), xycoords="axes fraction", ha="right", va="top", fontsize=9, color="#333333",
+                       bbox={"boxstyle": "round", "fc": "white", "ec": "0.7"})
     fig.tight_layout()
     return save_figure(fig, path, dpi=110)
 
