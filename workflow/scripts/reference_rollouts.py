@@ -13,5 +13,4 @@ with workflow_job(snakemake.log[0], snakemake.threads):
         pd.read_parquet(snakemake.input.retarget), snakemake.input.humanoids, Path(snakemake.output.rollouts).parent,
         SceneSettings.from_config(snakemake.params.scenes), SafetyLimits.from_config(snakemake.params.safety),
         per_clip=snakemake.params.episodes_per_clip, seed=snakemake.params.seed, threads=snakemake.threads,
-        figure=snakemake.output.figure,
     )
