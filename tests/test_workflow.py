@@ -108,7 +108,7 @@ def test_smoke_workflow_builds_everything(workdir):
     mu_hat, rho_hat = student.predict(x)
     assert mu.shape == rho.shape == mu_hat.shape == rho_hat.shape == (5,)
     assert teacher.sample(x, 3).shape == (5, 3)
-    for rel in ("results/figures/postures.png", "results/figures/retarget_check.png",
+    for rel in ("results/figures/postures.png", "results/figures/retarget_check.png", "results/figures/rto_terminations.png",
                 "results/figures/risk_calibration.png", "results/risk/calibration.json",
                 "results/data/body_models/smpl/SMPL_NEUTRAL.pkl", "results/data/babel/train.json",
                 "logs/data/clips.log", "benchmarks/data/clips.tsv"):
@@ -135,13 +135,15 @@ def test_a_moved_checkout_has_nothing_to_do(moved):
     assert "Nothing to be done" in result.stdout + result.stderr, result.stdout[-3000:]
 
 
-RISK_RULES = {"risk_windows", "train_teacher", "calibrate_teacher", "distill_student", "evaluate_risk"}
+RISK_RULES = {"risk_windows", "train_teacher", "calibrate_teacher", "distill_student", "evaluate_risk",
+              "risk_calibration_figure"}
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize("module, expected", [
     ("risk/reba.py", RISK_RULES),  # imported by risk_windows only; the rest follow from its output
-    ("risk/evaluation.py", {"evaluate_risk"}),
+    ("risk/evaluation.py", {"evaluate_risk", "risk_calibration_figure"}),
+    ("report/rto_terminations.py", {"rto_terminations_figure"}),
     ("sim/render.py", {"postures"}),
     ("data/babel.py", None),  # clips and everything after it, not the embedded generators
 ])
