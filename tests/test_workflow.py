@@ -148,13 +148,15 @@ RISK_RULES = {"risk_windows", "train_teacher", "calibrate_teacher", "distill_stu
     ("data/babel.py", None),  # clips and everything after it, not the embedded generators
 ])
 def test_touching_a_module_reruns_exactly_its_rules(moved, module, expected):
+    """An edit (Snakemake compares checksums, so a bare touch is not one) reruns the rules whose
+    scripts import the module, directly or not, and what follows from their outputs."""
     path = moved / "src" / "ergorl" / module
-    before = path.stat().st_mtime
+    original = path.read_bytes()
     try:
-        path.touch()  # newer than every output
+        path.write_bytes(original + b"\n# an edit\n")
         rules = scheduled_rules(snakemake(moved, "all", "-n", "--configfile", "config/smoke.yaml"))
     finally:
-        os.utime(path, (before, before))
+        path.write_bytes(original)
     if expected is None:
         assert "clips" in rules and "evaluate_risk" in rules and not rules & {"embedded_smpl", "embedded_dataset"}
     else:

@@ -11,6 +11,7 @@ rule reference_rollouts:
         rollouts="results/rto/rollouts.parquet",
         summary="results/rto/summary.json",
         episodes=directory("results/rto/episodes"),
+        failed="results/rto/failed.tsv",
     params:
         scenes=config["scenes"],
         episodes_per_clip=config["rto"]["episodes_per_clip"],

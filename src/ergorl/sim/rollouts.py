@@ -3,8 +3,9 @@ tracking from reference-state initialisation in several randomised scenes with a
 
 Writes ``rollouts.parquet`` (one row per episode: clip, subject, scene parameters, success,
 termination reason, task errors, peak L5/S1, effort, slip), per-episode step records
-(``episodes/<episode_id>.npz``) and ``summary.json`` (success rate, distribution of
-termination reasons overall and per category, L5/S1 statistics).
+(``episodes/<episode_id>.npz``), ``summary.json`` (success rate, distribution of termination
+reasons overall and per category, L5/S1 statistics) and ``failed.tsv`` (clips whose rollouts
+raised, with the reason).
 """
 
 from __future__ import annotations
@@ -13,14 +14,13 @@ import json
 import logging
 import math
 import zlib
-from concurrent.futures import ProcessPoolExecutor
-from dataclasses import asdict
+from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
-from tqdm import tqdm
 
+from ergorl.parallel import map_isolated
 from ergorl.sim.executor import Executor
 from ergorl.sim.safety import SafetyLimits
 from ergorl.sim.scenes import SceneSettings, sample_scene, task_metrics
@@ -61,34 +61,44 @@ def _clip_episodes(args: tuple) -> list[dict]:
     return rows
 
 
-def run_reference_rollouts(retarget_index: pd.DataFrame, humanoid_dir: str | Path, out_dir: str | Path,
+@dataclass(frozen=True)
+class RolloutOutputs:
+    """Where :func:`run_reference_rollouts` writes."""
+
+    rollouts: Path  # rollouts.parquet
+    summary: Path  # summary.json
+    episodes_dir: Path  # episodes/<episode_id>.npz
+    failed: Path  # failed.tsv
+
+    @classmethod
+    def under(cls, folder: str | Path) -> "RolloutOutputs":
+        """The workflow's layout (``results/rto/``)."""
+        folder = Path(folder)
+        return cls(folder / "rollouts.parquet", folder / "summary.json", folder / "episodes", folder / "failed.tsv")
+
+
+def run_reference_rollouts(retarget_index: pd.DataFrame, humanoid_dir: str | Path, outputs: RolloutOutputs,
                            scene_settings: SceneSettings, limits: SafetyLimits, per_clip: int, seed: int,
                            threads: int = 1) -> pd.DataFrame:
     """Play every clip in ``per_clip`` scenes; returns and writes the episode table and the summary
-    (figure: :mod:`ergorl.report.rto_terminations`)."""
-    out_dir = Path(out_dir)
-    episodes_dir = out_dir / "episodes"
+    (figure: :mod:`ergorl.report.rto_terminations`). A clip whose rollouts raise is listed in
+    ``outputs.failed``; the run fails only when no episode finished."""
+    episodes_dir = Path(outputs.episodes_dir)
     episodes_dir.mkdir(parents=True, exist_ok=True)
     jobs = [(row, str(Path(humanoid_dir) / f"{row['subject_id']}.xml"), str(episodes_dir), scene_settings, limits,
              per_clip, seed) for row in retarget_index.to_dict("records")]
-    rows, failed = [], []
-    with ProcessPoolExecutor(max_workers=max(1, threads)) as pool:
-        futures = [pool.submit(_clip_episodes, job) for job in jobs]
-        for job, future in tqdm(zip(jobs, futures), total=len(jobs), desc="reference rollouts", unit="clip", mininterval=2.0):
-            try:
-                rows += future.result()
-            except Exception as exc:  # a bug or bad file in one clip never kills the run: listed, and the run fails loudly below
-                log.exception("rollouts of %s failed", job[0]["clip_id"])
-                failed.append({"clip_id": job[0]["clip_id"], "reason": f"{type(exc).__name__}: {exc}"})
-    pd.DataFrame(failed, columns=["clip_id", "reason"]).to_csv(out_dir / "failed.tsv", sep="\t", index=False)
+    mapped = map_isolated(_clip_episodes, jobs, lambda job: job[0]["clip_id"], threads, "reference rollouts")
+    rows = [episode for _, episodes in mapped.done for episode in episodes]
+    failed = pd.DataFrame([{"clip_id": f.name, "reason": f.reason} for f in mapped.failed], columns=["clip_id", "reason"])
+    failed.to_csv(outputs.failed, sep="\t", index=False)
     if not rows:
-        raise RuntimeError(f"no reference rollout finished; see {out_dir / 'failed.tsv'}")
+        raise RuntimeError(f"no reference rollout finished; see {outputs.failed}")
     table = pd.DataFrame(rows).sort_values("episode_id").reset_index(drop=True)
     table["termination_reason"] = table["termination_reason"].fillna("none")
-    table.to_parquet(out_dir / "rollouts.parquet", index=False)
+    table.to_parquet(outputs.rollouts, index=False)
     summary = summarise_rollouts(table, limits)
     summary["clips_failed"] = len(failed)
-    (out_dir / "summary.json").write_text(json.dumps(summary, indent=2))
+    Path(outputs.summary).write_text(json.dumps(summary, indent=2))
     log.info("RTO: %d episodes, success %.2f, reasons %s", len(table), summary["success_rate"], summary["termination_reasons"])
     return table
 
