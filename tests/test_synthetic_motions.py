@@ -12,6 +12,9 @@ from smplx.lbs import batch_rigid_transform, batch_rodrigues
 
 from ergorl.embedded import kinematics as kin
 from ergorl.embedded import motions as mo
+from ergorl.embedded.plan import CONTACT_FLAT, CONTACT_SWING
+from ergorl.embedded.schedule import ACTION_VOCABULARY
+from ergorl.embedded.subject import FOOT_JOINT_FLOOR_HEIGHT, estimate_stature
 
 # The neutral SMPL average skeleton (canonical frame, relative to the pelvis).
 NEUTRAL_OFFSETS = np.array([
@@ -195,7 +198,7 @@ def test_shapes_segments_and_conventions(activity, fps, scale):
     segments = motion.segments
     assert segments[0].start_t == 0.0 and segments[-1].end_t == pytest.approx(n / fps)
     assert all(a.end_t == b.start_t for a, b in zip(segments[:-1], segments[1:]))
-    assert all(s.end_t > s.start_t and s.action in mo.ACTION_VOCABULARY for s in segments)
+    assert all(s.end_t > s.start_t and s.action in ACTION_VOCABULARY for s in segments)
     assert segments[0].action == "stand" and segments[-1].action == "stand"
     assert any(s.action != "stand" for s in segments)
     pelvis = joints[:, J["pelvis"]]
@@ -216,21 +219,21 @@ def test_stance_feet_stay_put_on_the_floor(activity, fps, scale):
     for s, side in enumerate(kin.SIDES):
         ankle, foot = J[f"{side}_ankle"], J[f"{side}_foot"]
         contact = motion.contacts[:, s]
-        flat_ankle_height = mo.FOOT_JOINT_FLOOR_HEIGHT + rest[ankle, 1] - rest[foot, 1]
-        for a, b in runs(contact == mo.CONTACT_FLAT):  # flat: ankle and foot joint fixed
+        flat_ankle_height = FOOT_JOINT_FLOOR_HEIGHT + rest[ankle, 1] - rest[foot, 1]
+        for a, b in runs(contact == CONTACT_FLAT):  # flat: ankle and foot joint fixed
             slip = np.abs(joints[a:b, [ankle, foot]] - joints[a, [ankle, foot]]).max()
             assert slip < SLIP_LIMIT_M, f"{side} foot slides {1e3 * slip:.2f} mm"
             np.testing.assert_allclose(joints[a:b, ankle, 2], flat_ankle_height, atol=1e-6)
-        for a, b in runs(contact != mo.CONTACT_SWING):  # flat or on the toes: the foot joint fixed
+        for a, b in runs(contact != CONTACT_SWING):  # flat or on the toes: the foot joint fixed
             assert np.abs(joints[a:b, foot] - joints[a, foot]).max() < SLIP_LIMIT_M
-            np.testing.assert_allclose(joints[a:b, foot, 2], mo.FOOT_JOINT_FLOOR_HEIGHT, atol=1e-6)
-    assert np.all(motion.contacts != mo.CONTACT_SWING, axis=1).any()
+            np.testing.assert_allclose(joints[a:b, foot, 2], FOOT_JOINT_FLOOR_HEIGHT, atol=1e-6)
+    assert np.all(motion.contacts != CONTACT_SWING, axis=1).any()
 
 
 @pytest.mark.parametrize("activity,fps,scale", variants())
 def test_no_joint_below_the_floor(activity, fps, scale):
     _, joints, _ = generated(activity, fps, scale)
-    assert joints[..., 2].min() >= mo.FOOT_JOINT_FLOOR_HEIGHT - 1e-9
+    assert joints[..., 2].min() >= FOOT_JOINT_FLOOR_HEIGHT - 1e-9
 
 
 @pytest.mark.parametrize("activity,fps,scale", variants())
@@ -389,12 +392,12 @@ def test_gait_steps_lift_the_feet_and_swing_the_arms(activity):
     motion, joints, _ = generated(activity)
     walking = np.zeros(len(joints), dtype=bool)
     for side in range(2):
-        swings = runs(motion.contacts[:, side] == mo.CONTACT_SWING)
+        swings = runs(motion.contacts[:, side] == CONTACT_SWING)
         assert len(swings) >= 3
         lowest = joints[:, [J[f"{kin.SIDES[side]}_foot"], J[f"{kin.SIDES[side]}_ankle"]], 2].min(axis=1)
         for a, b in swings:
             walking[a:b] = True
-            assert 0.04 <= lowest[a:b].max() - mo.FOOT_JOINT_FLOOR_HEIGHT <= 0.12
+            assert 0.04 <= lowest[a:b].max() - FOOT_JOINT_FLOOR_HEIGHT <= 0.12
     heading = heading_of(motion)
     forward = np.stack([np.cos(heading), np.sin(heading)], axis=1)
     legs = np.sum((joints[:, J["left_ankle"], :2] - joints[:, J["right_ankle"], :2]) * forward, axis=1)
@@ -420,7 +423,7 @@ def test_overhead_hand_height_follows_reach_habit():
     for reach in (0.75, 0.95, 1.15):
         habits = mo.SubjectHabits(0.4, reach, 1.0, 0.25, 0.68, "left")
         motion, joints, _ = generated("overhead_work", habits=habits)
-        stature = mo.estimate_stature(rest_skeleton())
+        stature = estimate_stature(rest_skeleton())
         target = motion.params["hand_target_height"]
         assert target <= reach * stature + 1e-9
         if reach <= 1.0:
@@ -436,9 +439,9 @@ def test_overhead_hand_height_follows_reach_habit():
 
 
 def test_stature_estimate_matches_the_rest_skeleton():
-    assert mo.estimate_stature(rest_skeleton()) == pytest.approx(1.70, abs=0.03)
-    neutral = mo.estimate_stature(rest_skeleton())
-    assert mo.estimate_stature(rest_skeleton(1.1)) == pytest.approx(1.1 * neutral, rel=0.02)
+    assert estimate_stature(rest_skeleton()) == pytest.approx(1.70, abs=0.03)
+    neutral = estimate_stature(rest_skeleton())
+    assert estimate_stature(rest_skeleton(1.1)) == pytest.approx(1.1 * neutral, rel=0.02)
 
 
 def test_bodies_scale_per_subject():
@@ -460,18 +463,18 @@ def test_distractors_look_like_their_actions():
     assert hand[:, 2].max() > wave_joints[0, J["head"], 2]
     assert np.ptp(hand[:, 0]) + np.ptp(hand[:, 1]) > 0.15
     jump, jump_joints, _ = generated("jump")
-    airborne = np.all(jump.contacts == mo.CONTACT_SWING, axis=1)
+    airborne = np.all(jump.contacts == CONTACT_SWING, axis=1)
     assert airborne.any() and "land" in [s.action for s in jump.segments]
-    assert jump_joints[airborne][:, [J["left_foot"], J["right_foot"]], 2].max() > mo.FOOT_JOINT_FLOOR_HEIGHT + 0.03
+    assert jump_joints[airborne][:, [J["left_foot"], J["right_foot"]], 2].max() > FOOT_JOINT_FLOOR_HEIGHT + 0.03
     sit, sit_joints, _ = generated("sit_down")
     assert sit_joints[:, J["pelvis"], 2].min() < sit_joints[0, J["pelvis"], 2] - 0.3
-    assert np.all(sit.contacts == mo.CONTACT_FLAT)
+    assert np.all(sit.contacts == CONTACT_FLAT)
 
 
 def test_action_vocabulary_has_babel_labels():
     from ergorl.embedded.dataset import ACTION_LABELS
 
-    assert set(mo.ACTION_VOCABULARY) <= set(ACTION_LABELS)
+    assert set(ACTION_VOCABULARY) <= set(ACTION_LABELS)
 
 
 def test_invalid_arguments_are_rejected():

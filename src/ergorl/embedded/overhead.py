@@ -1,0 +1,70 @@
+"""Overhead work: raise the hands to the subject's preferred height above the shoulders and work there."""
+
+from __future__ import annotations
+
+import functools
+
+import numpy as np
+
+from ergorl.embedded.reaching import REACH_FRACTION, WORK_FREQUENCY, oscillation, working_arms
+from ergorl.embedded.schedule import Phase, jitter
+from ergorl.embedded.stance import (
+    ActivityPlan, cyclic_schedule, neutral_channels, sample_stance, schedule_plan, shoulder_positions, solve_posture,
+)
+from ergorl.embedded.subject import BodyMetrics, SubjectHabits
+
+OVERHEAD_WORK_AMPLITUDE = 0.03  # m, side-to-side "work" motion of the raised hands
+OVERHEAD_MIN_FORWARD = 0.12  # x arm reach: raised hands stay a little in front of the shoulders
+
+
+def overhead_hand_targets(shoulders: np.ndarray, height: float, forward: np.ndarray, left: np.ndarray,
+                          arm_length: float, both: bool) -> tuple[np.ndarray, float]:
+    """(2, 3) hand targets at world ``height`` in front of the shoulders, and the height reached.
+
+    Hands stay within ``REACH_FRACTION`` of the arm's reach and at least
+    ``OVERHEAD_MIN_FORWARD`` reach in front of the shoulders; higher wishes are clamped.
+    """
+    radius = REACH_FRACTION * arm_length
+    min_forward = OVERHEAD_MIN_FORWARD * arm_length
+    shoulder_z = float(shoulders[:, 2].mean())
+    rise = float(np.clip(height - shoulder_z, -radius * 0.8, np.sqrt(radius**2 - min_forward**2)))
+    ahead = np.sqrt(radius**2 - rise**2)
+    medial = np.stack([-left, left]) * (0.25 * np.linalg.norm(shoulders[0] - shoulders[1]) if both else 0.0)
+    targets = shoulders + medial + ahead * forward
+    targets[:, 2] = shoulder_z + rise
+    return targets, shoulder_z + rise
+
+
+def plan_overhead(metrics: BodyMetrics, habits: SubjectHabits, rng: np.random.Generator,
+                   t: np.ndarray, total: float) -> ActivityPlan:
+    """Raise the hands towards the preferred reach height, work there with small motions, lower them."""
+    stance = sample_stance(metrics, habits, rng)
+    arms = working_arms(habits, rng)
+    up = np.array([0.0, 0.0, 1.0])
+    wish = habits.reach_height * metrics.stature
+    posture = {"collar": np.deg2rad(12.0) * arms, "spine": np.array([np.deg2rad(-4.0), 0.0, 0.0]),
+               "neck": np.deg2rad(-30.0) * float(np.clip((wish / metrics.stature - 0.7) / 0.4, 0.2, 1.0))}
+    shoulders = shoulder_positions(solve_posture(metrics, stance, **posture))
+    targets, reached = overhead_hand_targets(shoulders, wish, stance.forward, stance.left,
+                                             metrics.arm_length, bool(arms.all()))
+    raised = {**posture, "hand_weight": arms, "hand_target": targets}
+    neutral = neutral_channels(stance)
+    lowered = {k: neutral[k] for k in ("collar", "spine", "neck", "hand_weight")}
+
+    def cycle() -> list[Phase]:
+        return [
+            Phase("reach_overhead", jitter(rng, 0.9, habits.tempo), {**raised, "work": 0.0}),
+            Phase("overhead_work", 0.3, {"work": 1.0}),
+            Phase("overhead_work", jitter(rng, 2.5, habits.tempo, 0.3), {"work": 1.0}, stretchable=True),
+            Phase("overhead_work", 0.3, {"work": 0.0}),
+            Phase("reach_overhead", jitter(rng, 0.8, habits.tempo), lowered),
+            Phase("stand", jitter(rng, 1.5, habits.tempo, 0.3), lowered),
+        ]
+
+    schedule, cycles = cyclic_schedule(stance, rng, cycle, total)
+    phase = float(rng.uniform(0.0, 2.0 * np.pi))
+    work = functools.partial(oscillation, lateral=stance.left, up=up, amplitude=OVERHEAD_WORK_AMPLITUDE,
+                             frequency=WORK_FREQUENCY * habits.tempo, phase=phase, vertical_share=0.6)
+    params = {"cycles": cycles, "both_arms": float(arms.all()), "hand_target_height": reached,
+              "hand_wish_height": wish}
+    return schedule_plan(metrics, stance, schedule, t, params, work)

@@ -1,0 +1,80 @@
+"""Forward reaching: reach out with one or both arms, hold with small manipulation motions, return.
+
+Also the helpers the other arm tasks share: which arms work, and the figure-of-eight hand
+oscillation of a task hold.
+"""
+
+from __future__ import annotations
+
+import functools
+
+import numpy as np
+
+from ergorl.embedded import kinematics as kin
+from ergorl.embedded.schedule import Phase, jitter
+from ergorl.embedded.stance import (
+    ActivityPlan, cyclic_schedule, neutral_channels, sample_stance, schedule_plan, shoulder_positions, solve_posture,
+)
+from ergorl.embedded.subject import BodyMetrics, SubjectHabits
+
+REACH_FRACTION = 0.92  # target distance / arm reach for reaches and overhead work
+MANIPULATION_AMPLITUDE = 0.015  # m, small hand motion while holding a forward reach
+WORK_FREQUENCY = 1.2  # Hz at tempo 1
+
+
+def working_arms(habits: SubjectHabits, rng: np.random.Generator) -> np.ndarray:
+    """(2,) weight per arm: the dominant arm, or both arms half of the time."""
+    weights = np.ones(2) if rng.random() < 0.5 else np.zeros(2)
+    weights[habits.dominant] = 1.0
+    return weights
+
+
+def oscillation(t: np.ndarray, lateral: np.ndarray, up: np.ndarray, amplitude: float, frequency: float,
+                 phase: float, vertical_share: float) -> np.ndarray:
+    """(N, 2, 3) figure-of-eight hand offsets (same for both hands)."""
+    w = 2.0 * np.pi * frequency * t + phase
+    offset = amplitude * (np.sin(w)[:, None] * lateral + vertical_share * np.sin(2.0 * w)[:, None] * up)
+    return np.repeat(offset[:, None], 2, axis=1)
+
+
+def plan_forward_reach(metrics: BodyMetrics, habits: SubjectHabits, rng: np.random.Generator,
+                        t: np.ndarray, total: float) -> ActivityPlan:
+    """Reach forward and a little down with the working arm(s), hold with small motions, return."""
+    stance = sample_stance(metrics, habits, rng)
+    arms = working_arms(habits, rng)
+    up = np.array([0.0, 0.0, 1.0])
+
+    def reach_pose() -> dict[str, object]:
+        posture = {"pelvis_pitch": np.deg2rad(rng.uniform(6.0, 16.0)),
+                   "spine": np.array([np.deg2rad(rng.uniform(10.0, 25.0)), 0.0, 0.0]),
+                   "knee": np.deg2rad(rng.uniform(6.0, 14.0)), "neck": np.deg2rad(-8.0)}
+        down = np.deg2rad(rng.uniform(5.0, 30.0))
+        direction = np.cos(down) * stance.forward - np.sin(down) * up
+        medial = np.stack([-stance.left, stance.left]) * (0.15 if arms.all() else 0.0)
+        targets = np.zeros((2, 3))
+        shoulders = shoulder_positions(solve_posture(metrics, stance, **posture))
+        for _ in range(2):  # the balance shift moves the shoulders a little once the arms reach out
+            targets = shoulders + REACH_FRACTION * metrics.arm_length * kin.normalize(direction + medial)
+            shoulders = shoulder_positions(solve_posture(metrics, stance, hand_weight=arms, hand_target=targets,
+                                                         **posture))
+        return {**posture, "hand_weight": arms, "hand_target": targets}
+
+    neutral = neutral_channels(stance)
+    rest = {k: neutral[k] for k in ("knee", "pelvis_pitch", "spine", "neck", "hand_weight")}
+
+    def cycle() -> list[Phase]:
+        pose = reach_pose()
+        return [
+            Phase("reach_forward", jitter(rng, 1.0, habits.tempo), {**pose, "work": 0.0}),
+            Phase("reach_forward", 0.3, {"work": 1.0}),
+            Phase("reach_forward", jitter(rng, 1.2, habits.tempo), {"work": 1.0}, stretchable=True),
+            Phase("reach_forward", 0.3, {"work": 0.0}),
+            Phase("reach_forward", jitter(rng, 0.9, habits.tempo), rest),
+            Phase("stand", jitter(rng, 0.9, habits.tempo, 0.3), rest),
+        ]
+
+    schedule, cycles = cyclic_schedule(stance, rng, cycle, total)
+    phase = float(rng.uniform(0.0, 2.0 * np.pi))
+    wobble = functools.partial(oscillation, lateral=stance.left, up=up, amplitude=MANIPULATION_AMPLITUDE,
+                               frequency=WORK_FREQUENCY * habits.tempo, phase=phase, vertical_share=0.5)
+    return schedule_plan(metrics, stance, schedule, t, {"cycles": cycles, "both_arms": float(arms.all())}, wobble)
