@@ -13,11 +13,15 @@ from hypothesis import strategies as st
 from scipy.spatial import cKDTree
 
 from ergorl.embedded import smpl_standin as standin
+from ergorl.embedded.standin_mesh import NUM_VERTICES
+from ergorl.embedded.standin_shapes import rest_joints, skeleton_joints
+from ergorl.embedded.standin_skeleton import PELVIS_POSITION
+from ergorl.smpl.skeleton import SMPL_JOINT_NAMES, SMPL_PARENTS
 
 N_BETAS = 16
 EXPECTED_KEYS = {"v_template", "shapedirs", "posedirs", "J_regressor", "weights", "kintree_table", "f"}
-J = {name: i for i, name in enumerate(standin.SMPL_JOINT_NAMES)}
-LEFT_RIGHT = [(J[n], J["right_" + n[5:]]) for n in standin.SMPL_JOINT_NAMES if n.startswith("left_")]
+J = {name: i for i, name in enumerate(SMPL_JOINT_NAMES)}
+LEFT_RIGHT = [(J[n], J["right_" + n[5:]]) for n in SMPL_JOINT_NAMES if n.startswith("left_")]
 
 
 @pytest.fixture(scope="module")
@@ -64,7 +68,7 @@ def unit_beta(k: int, value: float = 1.0) -> np.ndarray:
 
 def bone_lengths(joints: np.ndarray) -> np.ndarray:
     """(..., 23) lengths of the bones joint-parent."""
-    parents = list(standin.SMPL_PARENTS[1:])
+    parents = list(SMPL_PARENTS[1:])
     return np.linalg.norm(joints[..., 1:24, :] - joints[..., parents, :], axis=-1)
 
 
@@ -81,7 +85,7 @@ def test_smplx_loads_every_gender_and_runs_a_batch(models):
     for model in models.values():
         assert model.num_betas == N_BETAS
         joints, vertices = run(model, rng.uniform(-2, 2, (batch, N_BETAS)), rng.uniform(-0.5, 0.5, (batch, 69)))
-        assert joints.shape == (batch, 45, 3) and vertices.shape == (batch, standin.NUM_VERTICES, 3)
+        assert joints.shape == (batch, 45, 3) and vertices.shape == (batch, NUM_VERTICES, 3)
         assert np.isfinite(vertices).all()
 
 
@@ -96,7 +100,7 @@ def test_pickle_is_plain_numpy_in_the_smpl_layout(raw):
         assert model["weights"].shape == (6890, 24)
         kintree = model["kintree_table"]
         assert kintree.shape == (2, 24) and kintree[0, 0] == 4294967295
-        assert tuple(kintree[0, 1:]) == standin.SMPL_PARENTS[1:]
+        assert tuple(kintree[0, 1:]) == SMPL_PARENTS[1:]
         np.testing.assert_array_equal(kintree[1], np.arange(24))
         faces = model["f"]
         assert faces.ndim == 2 and faces.shape[1] == 3 and np.issubdtype(faces.dtype, np.integer)
@@ -118,8 +122,8 @@ def test_faces_point_away_from_the_skeleton(raw):
     tri = v[f]
     centroid = tri.mean(1)
     normal = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
-    joints = standin.rest_joints()
-    start, end = joints[list(standin.SMPL_PARENTS[1:])], joints[1:]
+    joints = rest_joints()
+    start, end = joints[list(SMPL_PARENTS[1:])], joints[1:]
     axis = end - start
     t = np.clip(np.einsum("fbc,bc->fb", centroid[:, None] - start, axis) / (axis**2).sum(1), 0.0, 1.0)
     closest = start + t[..., None] * axis  # (F, 23, 3) nearest point on each bone
@@ -148,9 +152,9 @@ def test_unknown_gender_is_rejected(tmp_path):
 def test_zero_shape_reproduces_the_designed_skeleton(models):
     for gender, model in models.items():
         joints, _ = run(model)
-        np.testing.assert_allclose(joints[0, :24], standin.rest_joints(gender), atol=1e-5)
-        np.testing.assert_allclose(joints[0, 0], standin.PELVIS_POSITION, atol=1e-5)
-    rest = standin.rest_joints()
+        np.testing.assert_allclose(joints[0, :24], rest_joints(gender), atol=1e-5)
+        np.testing.assert_allclose(joints[0, 0], PELVIS_POSITION, atol=1e-5)
+    rest = rest_joints()
     for left, right in LEFT_RIGHT:
         np.testing.assert_allclose(rest[left] * (-1, 1, 1) + (2 * rest[0, 0], 0, 0), rest[right], atol=1e-12)
     assert rest[J["left_shoulder"], 0] > rest[J["left_collar"], 0] > rest[0, 0]  # T-pose, left = +x
@@ -193,7 +197,7 @@ def test_regressor_tracks_the_designed_skeleton_under_shape(raw):
         for betas in rng.uniform(-3, 3, (4, N_BETAS)):
             shaped = model["v_template"] + model["shapedirs"][:, :, :N_BETAS].astype(np.float64) @ betas
             np.testing.assert_allclose(model["J_regressor"] @ shaped,
-                                       standin.skeleton_joints(gender, betas), atol=1e-6)
+                                       skeleton_joints(gender, betas), atol=1e-6)
 
 
 def test_beta0_is_stature(models):
@@ -209,7 +213,7 @@ def test_beta1_is_girth_not_stature(models, raw):
     model = models["neutral"]
     _, vertices = run(model, np.stack([unit_beta(1, -2.0), unit_beta(1, 2.0)]))
     rest = raw["neutral"]["v_template"]
-    spine1 = standin.rest_joints()[J["spine1"]]
+    spine1 = rest_joints()[J["spine1"]]
     waist = (np.abs(rest[:, 1] - spine1[1]) < 0.03) & (np.abs(rest[:, 0] - spine1[0]) < 0.25)
     waist_change = np.ptp(vertices[1, waist, 0]) - np.ptp(vertices[0, waist, 0])
     stature_change = stature(vertices[1]) - stature(vertices[0])
@@ -229,7 +233,7 @@ def test_beta2_is_leg_length_relative_to_trunk(models):
 def local_sizes(model: dict, betas: np.ndarray, gender: str = "neutral") -> np.ndarray:
     """Bone lengths plus every vertex's distance to its most-weighted joint (girth and tips)."""
     vertices = model["v_template"] + model["shapedirs"][:, :, :N_BETAS].astype(np.float64) @ betas
-    joints = standin.skeleton_joints(gender, betas)
+    joints = skeleton_joints(gender, betas)
     owner = model["weights"].argmax(1)
     return np.concatenate([bone_lengths(joints), np.linalg.norm(vertices - joints[owner], axis=1)])
 
@@ -240,9 +244,9 @@ def test_every_meaningful_component_changes_the_body_linearly(raw):
     for k in range(N_BETAS):
         change = local_sizes(model, unit_beta(k)) - zero
         assert np.abs(change).max() > 1e-3, f"beta {k} changes nothing measurable"
-        rest = standin.skeleton_joints("neutral")
-        np.testing.assert_allclose(standin.skeleton_joints("neutral", unit_beta(k, 2.0)) - rest,
-                                   2.0 * (standin.skeleton_joints("neutral", unit_beta(k)) - rest), atol=1e-12)
+        rest = skeleton_joints("neutral")
+        np.testing.assert_allclose(skeleton_joints("neutral", unit_beta(k, 2.0)) - rest,
+                                   2.0 * (skeleton_joints("neutral", unit_beta(k)) - rest), atol=1e-12)
     rms = np.sqrt((model["shapedirs"][:, :, :N_BETAS] ** 2).sum(1).mean(0))
     assert rms[6:].max() < rms[:6].min()  # betas 6..15 are the smaller, mixed variations
 
@@ -267,7 +271,7 @@ def test_extreme_betas_give_plausible_humans(raw):
     heights = stature(vertices)
     assert heights.min() > 1.40 and heights.max() < 2.00
     for betas in corners[:8]:
-        assert (bone_lengths(standin.skeleton_joints("neutral", betas)) > 0.03).all()
+        assert (bone_lengths(skeleton_joints("neutral", betas)) > 0.03).all()
         assert (local_sizes(model, betas)[23:] > 0.0).all()
     single = np.stack([unit_beta(0, -3.0), unit_beta(0, 3.0)])
     lo, hi = stature(model["v_template"][None] + np.einsum("vck,bk->bvc", model["shapedirs"][:, :, :N_BETAS], single))
@@ -278,7 +282,7 @@ def test_extreme_betas_give_plausible_humans(raw):
 def mirror_index(raw):
     """For each vertex, the index of its mirror image across the body's sagittal plane."""
     rest = raw["neutral"]["v_template"]
-    mirrored = rest * (-1, 1, 1) + (2 * standin.PELVIS_POSITION[0], 0, 0)
+    mirrored = rest * (-1, 1, 1) + (2 * PELVIS_POSITION[0], 0, 0)
     distance, index = cKDTree(rest).query(mirrored)
     assert distance.max() < 1e-9
     return index
