@@ -10,6 +10,7 @@ import pytest
 import torch
 from smplx.lbs import batch_rigid_transform, batch_rodrigues
 
+from ergorl.embedded import balance
 from ergorl.embedded import kinematics as kin
 from ergorl.embedded import motions as mo
 from ergorl.embedded.plan import CONTACT_FLAT, CONTACT_SWING
@@ -175,14 +176,14 @@ def test_arm_ik_reaches_targets_with_hinge_elbow():
 
 
 def test_center_of_mass_and_support_margin():
-    assert sum(s.mass_fraction for s in kin.BODY_SEGMENTS) == pytest.approx(1.0)
+    assert sum(s.mass_fraction for s in balance.BODY_SEGMENTS) == pytest.approx(1.0)
     rest = rest_skeleton()
-    com = kin.center_of_mass(rest)
+    com = balance.center_of_mass(rest)
     assert rest[J["pelvis"], 1] < com[1] < rest[J["spine2"], 1]  # just above the pelvis in T-pose
     assert abs(com[0] - rest[J["pelvis"], 0]) < 0.01
     square = np.array([[[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0], [0.5, 0.5]]] * 3)
     points = np.array([[0.5, 0.5], [0.9, 0.5], [1.2, 0.5]])
-    np.testing.assert_allclose(kin.support_margin(points, square), [0.5, 0.1, -0.2], atol=1e-12)
+    np.testing.assert_allclose(balance.support_margin(points, square), [0.5, 0.1, -0.2], atol=1e-12)
 
 
 # ============================================================================ generated sequences
@@ -243,13 +244,13 @@ def test_com_over_the_support_polygon_when_quasi_static(activity, fps, scale):
     assert quasi[0] and quasi[-1]  # the quiet standing phases
     if activity in QUASI_STATIC_ACTIVITIES:
         assert quasi.mean() > 0.95
-    footprint = kin.Footprint.from_rest(rest_skeleton(scale))
+    footprint = balance.Footprint.from_rest(rest_skeleton(scale))
     corners = np.concatenate([
-        kin.foot_corners(joints[quasi, J[f"{s}_ankle"]], joints[quasi, J[f"{s}_foot"]],
+        balance.foot_corners(joints[quasi, J[f"{s}_ankle"]], joints[quasi, J[f"{s}_foot"]],
                          rotations[quasi, J[f"{s}_ankle"]], footprint)
         for s in kin.SIDES], axis=1)
-    com = kin.center_of_mass(joints[quasi])
-    margin = kin.support_margin(com[:, :2], corners)
+    com = balance.center_of_mass(joints[quasi])
+    margin = balance.support_margin(com[:, :2], corners)
     assert margin.min() > MIN_COM_MARGIN_M, f"COM {1e3 * margin.min():.0f} mm from the support edge"
 
 

@@ -12,6 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ergorl.embedded import balance
 from ergorl.embedded import kinematics as kin
 from ergorl.embedded.plan import BodyPlan, FootTracks
 from ergorl.embedded.profiles import softmin, softmin_along
@@ -121,14 +122,14 @@ def _pose_for_pelvis(metrics: BodyMetrics, plan: BodyPlan, xy: np.ndarray, pelvi
         local[:, j[f"{side}_elbow"]] = arm.elbow_rotation
         arm_residual[:, s] = arm.residual
     joints, _ = skel.forward_kinematics(local, trans)
-    return PoseState(local, trans, joints, kin.center_of_mass(joints), leg_residual, arm_residual)
+    return PoseState(local, trans, joints, balance.center_of_mass(joints), leg_residual, arm_residual)
 
 
 def support_centre(metrics: BodyMetrics, feet: FootTracks) -> np.ndarray:
     """(N, 2) centre of the two planned footprints (the balance target)."""
     rotations = feet.rotations()
     ankles = feet.ankles(metrics.skeleton)
-    centres = [kin.foot_corners(ankles[:, s], feet.pivot[:, s], rotations[:, s], metrics.footprint).mean(axis=1)
+    centres = [balance.foot_corners(ankles[:, s], feet.pivot[:, s], rotations[:, s], metrics.footprint).mean(axis=1)
                for s in (LEFT, RIGHT)]
     return (centres[0] + centres[1]) / 2.0
 

@@ -10,6 +10,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ergorl.embedded import balance
 from ergorl.embedded import kinematics as kin
 
 LEFT, RIGHT = 0, 1
@@ -48,7 +49,7 @@ class BodyMetrics:
     """Subject-dependent distances derived from the rest skeleton (metres)."""
 
     skeleton: kin.Skeleton
-    footprint: kin.Footprint
+    footprint: balance.Footprint
     stature: float
     leg_length: float  # hip -> ankle at full stretch
     thigh_length: float
@@ -70,7 +71,7 @@ class BodyMetrics:
         knee_y = np.mean([rest[j[f"{s}_knee"], 1] for s in kin.SIDES])
         return cls(
             skeleton=skel,
-            footprint=kin.Footprint.from_rest(rest),
+            footprint=balance.Footprint.from_rest(rest),
             stature=estimate_stature(rest),
             leg_length=float(np.mean([skel.leg(s).chain.max_reach for s in kin.SIDES])),
             thigh_length=float(np.mean([np.linalg.norm(skel.leg(s).chain.upper) for s in kin.SIDES])),
