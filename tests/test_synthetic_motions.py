@@ -247,7 +247,7 @@ def test_com_over_the_support_polygon_when_quasi_static(activity, fps, scale):
     footprint = balance.Footprint.from_rest(rest_skeleton(scale))
     corners = np.concatenate([
         balance.foot_corners(joints[quasi, J[f"{s}_ankle"]], joints[quasi, J[f"{s}_foot"]],
-                         rotations[quasi, J[f"{s}_ankle"]], footprint)
+                             rotations[quasi, J[f"{s}_ankle"]], footprint)
         for s in kin.SIDES], axis=1)
     com = balance.center_of_mass(joints[quasi])
     margin = balance.support_margin(com[:, :2], corners)

@@ -6,14 +6,18 @@ Vectorised over a leading frame axis ``N`` like :mod:`.kinematics`.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
+from types import MappingProxyType
 
 import numpy as np
 
+from ergorl.body.norms import DE_LEVA_MASS_PERCENT
 from ergorl.embedded.kinematics import SIDES, normalize
 from ergorl.smpl.skeleton import JOINT_INDEX
 
-__all__ = ["BodySegment", "BODY_SEGMENTS", "center_of_mass", "Footprint", "foot_corners", "support_margin"]
+__all__ = ["BodySegment", "BODY_SEGMENTS", "TRUNK_SPLIT", "LIMB_SEGMENTS", "segment_mass_fractions", "center_of_mass",
+           "Footprint", "foot_corners", "support_margin"]
 
 
 # --------------------------------------------------------------------------- centre of mass
@@ -34,19 +38,45 @@ def _bilateral(name: str, proximal: str, distal: str, mass: float, com: float) -
     return tuple(BodySegment(f"{s}_{name}", f"{s}_{proximal}", f"{s}_{distal}", mass, com) for s in SIDES)
 
 
-#: Segment masses after de Leva (1996); the trunk (43.5 %) is split into lower (pelvis),
-#: middle and upper parts along the SMPL spine; the head + neck COM lies beyond the head joint.
+#: How the de Leva trunk is split over the SMPL spine into lower (pelvis), middle and upper
+#: parts: shares in the proportions 11.2 : 16.3 : 16.0 (de Leva's lower / middle / upper trunk).
+TRUNK_SPLIT: Mapping[str, float] = MappingProxyType({"lower_trunk": 0.112, "middle_trunk": 0.163,
+                                                     "upper_trunk": 0.160})
+LIMB_SEGMENTS: tuple[str, ...] = ("upper_arm", "forearm", "hand", "thigh", "shank", "foot")
+
+
+def segment_mass_fractions(sex: str = "male") -> dict[str, float]:
+    """Mass fraction of each segment kind after de Leva (1996), :data:`ergorl.body.norms.DE_LEVA_MASS_PERCENT`.
+
+    Keys: ``lower_trunk``, ``middle_trunk``, ``upper_trunk`` (the trunk split by
+    :data:`TRUNK_SPLIT`), ``head_neck`` (de Leva's head, which includes the neck) and the limb
+    segments of one side (:data:`LIMB_SEGMENTS`). Normalised so that the whole body, both
+    sides' limbs counted, sums to 1.
+    """
+    percent = DE_LEVA_MASS_PERCENT[sex]
+    total = percent["head"] + percent["trunk"] + 2.0 * sum(percent[s] for s in LIMB_SEGMENTS)
+    split = sum(TRUNK_SPLIT.values())
+    fractions = {part: percent["trunk"] * share / split / total for part, share in TRUNK_SPLIT.items()}
+    fractions["head_neck"] = percent["head"] / total
+    fractions.update({s: percent[s] / total for s in LIMB_SEGMENTS})
+    return fractions
+
+
+_MASS = segment_mass_fractions("male")
+
+#: Body segments with the male de Leva (1996) masses (:func:`segment_mass_fractions`) and COM
+#: positions along each segment; the head + neck COM lies beyond the head joint.
 BODY_SEGMENTS: tuple[BodySegment, ...] = (
-    BodySegment("lower_trunk", "pelvis", "spine1", 0.112, 0.30),
-    BodySegment("middle_trunk", "spine1", "spine3", 0.163, 0.50),
-    BodySegment("upper_trunk", "spine3", "neck", 0.160, 0.50),
-    BodySegment("head_neck", "neck", "head", 0.069, 1.60),
-    *_bilateral("upper_arm", "shoulder", "elbow", 0.027, 0.577),
-    *_bilateral("forearm", "elbow", "wrist", 0.016, 0.457),
-    *_bilateral("hand", "wrist", "hand", 0.006, 0.79),
-    *_bilateral("thigh", "hip", "knee", 0.142, 0.41),
-    *_bilateral("shank", "knee", "ankle", 0.043, 0.44),
-    *_bilateral("foot", "ankle", "foot", 0.014, 0.50),
+    BodySegment("lower_trunk", "pelvis", "spine1", _MASS["lower_trunk"], 0.30),
+    BodySegment("middle_trunk", "spine1", "spine3", _MASS["middle_trunk"], 0.50),
+    BodySegment("upper_trunk", "spine3", "neck", _MASS["upper_trunk"], 0.50),
+    BodySegment("head_neck", "neck", "head", _MASS["head_neck"], 1.60),
+    *_bilateral("upper_arm", "shoulder", "elbow", _MASS["upper_arm"], 0.577),
+    *_bilateral("forearm", "elbow", "wrist", _MASS["forearm"], 0.457),
+    *_bilateral("hand", "wrist", "hand", _MASS["hand"], 0.79),
+    *_bilateral("thigh", "hip", "knee", _MASS["thigh"], 0.41),
+    *_bilateral("shank", "knee", "ankle", _MASS["shank"], 0.44),
+    *_bilateral("foot", "ankle", "foot", _MASS["foot"], 0.50),
 )
 _SEGMENT_PROXIMAL = np.array([JOINT_INDEX[s.proximal] for s in BODY_SEGMENTS])
 _SEGMENT_DISTAL = np.array([JOINT_INDEX[s.distal] for s in BODY_SEGMENTS])
