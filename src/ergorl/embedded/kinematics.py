@@ -60,24 +60,11 @@ _HINGE_SIDE_REFERENCE_ANGLE = np.deg2rad(60.0)
 # --------------------------------------------------------------------------- rotations
 
 
-def _skew(v: np.ndarray) -> np.ndarray:
-    out = np.zeros(v.shape[:-1] + (3, 3))
-    out[..., 0, 1], out[..., 0, 2] = -v[..., 2], v[..., 1]
-    out[..., 1, 0], out[..., 1, 2] = v[..., 2], -v[..., 0]
-    out[..., 2, 0], out[..., 2, 1] = -v[..., 1], v[..., 0]
-    return out
-
-
 def axis_angle_to_matrix(rotvec: np.ndarray) -> np.ndarray:
-    """Rodrigues' formula for axis-angle vectors (..., 3) -> rotation matrices (..., 3, 3)."""
+    """Axis-angle vectors (..., 3) -> rotation matrices (..., 3, 3) (scipy's Rotation.from_rotvec)."""
     rotvec = np.asarray(rotvec, dtype=float)
-    theta = np.linalg.norm(rotvec, axis=-1)[..., None, None]
-    small = theta < 1e-4
-    safe = np.where(small, 1.0, theta)
-    a = np.where(small, 1.0 - theta**2 / 6.0, np.sin(safe) / safe)
-    b = np.where(small, 0.5 - theta**2 / 24.0, (1.0 - np.cos(safe)) / safe**2)
-    k = _skew(rotvec)
-    return np.eye(3) + a * k + b * (k @ k)
+    flat = Rotation.from_rotvec(rotvec.reshape(-1, 3)).as_matrix()
+    return flat.reshape(rotvec.shape[:-1] + (3, 3))
 
 
 def matrix_to_axis_angle(matrix: np.ndarray) -> np.ndarray:

@@ -11,7 +11,7 @@ from collections.abc import Mapping
 
 import numpy as np
 from scipy.interpolate import CubicSpline
-from scipy.ndimage import minimum_filter1d
+from scipy.ndimage import gaussian_filter1d, minimum_filter1d
 
 from ergorl.embedded import kinematics as kin
 from ergorl.embedded.gait import (
@@ -225,9 +225,7 @@ class GaitPlanner:
         margin = GAIT_REACH_MARGIN * (1.0 - self.balance(t))  # no margin needed while standing
         envelope = np.minimum(nominal, self._reach_limit(t, posture) - margin)
         eroded = minimum_filter1d(envelope, size=2 * half + 1, mode="nearest")
-        offsets = np.arange(-half, half + 1) * dt
-        kernel = np.exp(-0.5 * (offsets / (GAIT_ENVELOPE_WINDOW / 4.0)) ** 2)
-        smooth = np.convolve(np.pad(eroded, half, mode="edge"), kernel / kernel.sum(), mode="valid")
+        smooth = gaussian_filter1d(eroded, sigma=GAIT_ENVELOPE_WINDOW / 4.0 / dt, mode="nearest", radius=half)
         return CubicSpline(t, smooth)
 
     def pelvis_height(self, t: np.ndarray) -> np.ndarray:
