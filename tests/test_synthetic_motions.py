@@ -186,6 +186,24 @@ def test_center_of_mass_and_support_margin():
     np.testing.assert_allclose(balance.support_margin(points, square), [0.5, 0.1, -0.2], atol=1e-12)
 
 
+
+def test_segment_masses_follow_the_de_leva_table():
+    """BODY_SEGMENTS take the male de Leva percentages (normalised), the trunk split in three."""
+    from ergorl.body.norms import DE_LEVA_MASS_PERCENT
+
+    percent = DE_LEVA_MASS_PERCENT["male"]
+    mass = {s.name: s.mass_fraction for s in balance.BODY_SEGMENTS}
+    total = sum(percent[k] for k in ("head", "trunk")) + 2 * sum(percent[k] for k in balance.LIMB_SEGMENTS)
+    assert mass["head_neck"] == pytest.approx(percent["head"] / total, rel=1e-12)
+    trunk = mass["lower_trunk"] + mass["middle_trunk"] + mass["upper_trunk"]
+    assert trunk == pytest.approx(percent["trunk"] / total, rel=1e-12)
+    for side in kin.SIDES:
+        for segment in balance.LIMB_SEGMENTS:
+            assert mass[f"{side}_{segment}"] == pytest.approx(percent[segment] / total, rel=1e-12)
+    split = np.array([mass["lower_trunk"], mass["middle_trunk"], mass["upper_trunk"]]) / trunk
+    np.testing.assert_allclose(split, np.array([0.112, 0.163, 0.160]) / 0.435, rtol=1e-12)
+
+
 # ============================================================================ generated sequences
 
 

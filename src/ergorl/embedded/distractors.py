@@ -12,7 +12,7 @@ import numpy as np
 from ergorl.embedded import kinematics as kin
 from ergorl.embedded.plan import CONTACT_FLAT, CONTACT_SWING, CONTACT_TOE, BodyPlan, FootTracks, HandPlan
 from ergorl.embedded.profiles import Keyframes, minimum_jerk, quintic_hermite, smooth_ramp
-from ergorl.embedded.reaching import oscillation
+from ergorl.embedded.reaching import HoldTiming, hold_cycle, oscillation
 from ergorl.embedded.schedule import (
     FINAL_STAND_S, INITIAL_STAND_S, MIN_CYCLE_SPEEDUP, MotionSegment, Phase, jitter, merge_segments,
 )
@@ -24,6 +24,7 @@ from ergorl.embedded.subject import LEFT, BodyMetrics, SubjectHabits
 
 WAVE_AMPLITUDE = 0.22  # x arm reach, side-to-side
 WAVE_FREQUENCY = 1.8  # Hz at tempo 1
+WAVE_TIMING = HoldTiming("wave", "wave", move=1.1, hold=2.5, back=1.0, rest=2.0, ramp=0.25, hold_spread=0.3)
 
 
 def plan_wave(metrics: BodyMetrics, habits: SubjectHabits, rng: np.random.Generator,
@@ -42,13 +43,7 @@ def plan_wave(metrics: BodyMetrics, habits: SubjectHabits, rng: np.random.Genera
     lowered = {"collar": np.zeros(2), "hand_weight": np.zeros(2)}
 
     def cycle() -> list[Phase]:
-        return [
-            Phase("wave", jitter(rng, 1.1, habits.tempo), raised), Phase("wave", 0.25, {"work": 1.0}),
-            Phase("wave", jitter(rng, 2.5, habits.tempo, 0.3), {"work": 1.0}, stretchable=True),
-            Phase("wave", 0.25, {"work": 0.0}),
-            Phase("wave", jitter(rng, 1.0, habits.tempo), lowered),
-            Phase("stand", jitter(rng, 2.0, habits.tempo, 0.3), lowered),
-        ]
+        return hold_cycle(rng, habits.tempo, WAVE_TIMING, raised, lowered)
 
     schedule, cycles = cyclic_schedule(stance, rng, cycle, total)
     waving = functools.partial(oscillation, lateral=stance.left, up=up, amplitude=WAVE_AMPLITUDE * metrics.arm_length,

@@ -6,8 +6,8 @@ import functools
 
 import numpy as np
 
-from ergorl.embedded.reaching import REACH_FRACTION, WORK_FREQUENCY, oscillation, working_arms
-from ergorl.embedded.schedule import Phase, jitter
+from ergorl.embedded.reaching import REACH_FRACTION, WORK_FREQUENCY, HoldTiming, hold_cycle, oscillation, working_arms
+from ergorl.embedded.schedule import Phase
 from ergorl.embedded.stance import (
     ActivityPlan, cyclic_schedule, neutral_channels, sample_stance, schedule_plan, shoulder_positions, solve_posture,
 )
@@ -15,6 +15,8 @@ from ergorl.embedded.subject import BodyMetrics, SubjectHabits
 
 OVERHEAD_WORK_AMPLITUDE = 0.03  # m, side-to-side "work" motion of the raised hands
 OVERHEAD_MIN_FORWARD = 0.12  # x arm reach: raised hands stay a little in front of the shoulders
+OVERHEAD_TIMING = HoldTiming("reach_overhead", "overhead_work", move=0.9, hold=2.5, back=0.8, rest=1.5,
+                             hold_spread=0.3)
 
 
 def overhead_hand_targets(shoulders: np.ndarray, height: float, forward: np.ndarray, left: np.ndarray,
@@ -52,14 +54,7 @@ def plan_overhead(metrics: BodyMetrics, habits: SubjectHabits, rng: np.random.Ge
     lowered = {k: neutral[k] for k in ("collar", "spine", "neck", "hand_weight")}
 
     def cycle() -> list[Phase]:
-        return [
-            Phase("reach_overhead", jitter(rng, 0.9, habits.tempo), {**raised, "work": 0.0}),
-            Phase("overhead_work", 0.3, {"work": 1.0}),
-            Phase("overhead_work", jitter(rng, 2.5, habits.tempo, 0.3), {"work": 1.0}, stretchable=True),
-            Phase("overhead_work", 0.3, {"work": 0.0}),
-            Phase("reach_overhead", jitter(rng, 0.8, habits.tempo), lowered),
-            Phase("stand", jitter(rng, 1.5, habits.tempo, 0.3), lowered),
-        ]
+        return hold_cycle(rng, habits.tempo, OVERHEAD_TIMING, raised, lowered)
 
     schedule, cycles = cyclic_schedule(stance, rng, cycle, total)
     phase = float(rng.uniform(0.0, 2.0 * np.pi))

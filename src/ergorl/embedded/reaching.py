@@ -1,12 +1,14 @@
 """Forward reaching: reach out with one or both arms, hold with small manipulation motions, return.
 
-Also the helpers the other arm tasks share: which arms work, and the figure-of-eight hand
-oscillation of a task hold.
+Also the helpers the other arm tasks share: which arms work, the figure-of-eight hand
+oscillation of a task hold, and the phases of one task-hold cycle.
 """
 
 from __future__ import annotations
 
 import functools
+from collections.abc import Mapping
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -37,6 +39,42 @@ def oscillation(t: np.ndarray, lateral: np.ndarray, up: np.ndarray, amplitude: f
     return np.repeat(offset[:, None], 2, axis=1)
 
 
+@dataclass(frozen=True)
+class HoldTiming:
+    """Durations (s at tempo 1, jittered) of a task-hold cycle and the labels of its phases.
+
+    The cycle moves to the task pose (``move``), ramps the work motion in (``ramp``, not
+    jittered), holds (``hold``, stretchable, +-``hold_spread``), ramps it out, moves back
+    (``back``) and stands (``rest``, +-30 %).
+    """
+
+    move_action: str
+    hold_action: str
+    move: float
+    hold: float
+    back: float
+    rest: float
+    ramp: float = 0.3
+    hold_spread: float = 0.15
+
+
+def hold_cycle(rng: np.random.Generator, tempo: float, timing: HoldTiming, pose: Mapping[str, object],
+               rest: Mapping[str, object]) -> list[Phase]:
+    """The phases of one task-hold cycle: to ``pose``, work there, back to ``rest``, stand."""
+    return [
+        Phase(timing.move_action, jitter(rng, timing.move, tempo), {**pose, "work": 0.0}),
+        Phase(timing.hold_action, timing.ramp, {"work": 1.0}),
+        Phase(timing.hold_action, jitter(rng, timing.hold, tempo, timing.hold_spread), {"work": 1.0},
+              stretchable=True),
+        Phase(timing.hold_action, timing.ramp, {"work": 0.0}),
+        Phase(timing.move_action, jitter(rng, timing.back, tempo), rest),
+        Phase("stand", jitter(rng, timing.rest, tempo, 0.3), rest),
+    ]
+
+
+REACH_TIMING = HoldTiming("reach_forward", "reach_forward", move=1.0, hold=1.2, back=0.9, rest=0.9)
+
+
 def plan_forward_reach(metrics: BodyMetrics, habits: SubjectHabits, rng: np.random.Generator,
                         t: np.ndarray, total: float) -> ActivityPlan:
     """Reach forward and a little down with the working arm(s), hold with small motions, return."""
@@ -63,15 +101,7 @@ def plan_forward_reach(metrics: BodyMetrics, habits: SubjectHabits, rng: np.rand
     rest = {k: neutral[k] for k in ("knee", "pelvis_pitch", "spine", "neck", "hand_weight")}
 
     def cycle() -> list[Phase]:
-        pose = reach_pose()
-        return [
-            Phase("reach_forward", jitter(rng, 1.0, habits.tempo), {**pose, "work": 0.0}),
-            Phase("reach_forward", 0.3, {"work": 1.0}),
-            Phase("reach_forward", jitter(rng, 1.2, habits.tempo), {"work": 1.0}, stretchable=True),
-            Phase("reach_forward", 0.3, {"work": 0.0}),
-            Phase("reach_forward", jitter(rng, 0.9, habits.tempo), rest),
-            Phase("stand", jitter(rng, 0.9, habits.tempo, 0.3), rest),
-        ]
+        return hold_cycle(rng, habits.tempo, REACH_TIMING, reach_pose(), rest)
 
     schedule, cycles = cyclic_schedule(stance, rng, cycle, total)
     phase = float(rng.uniform(0.0, 2.0 * np.pi))
