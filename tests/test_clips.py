@@ -9,7 +9,8 @@ import yaml
 
 from conftest import babel_entry, babel_label, smooth_motion
 from ergorl.data.amass import save_amass
-from ergorl.data.clips import ClipOutputs, ClipSettings, build_clips, load_clip, subject_id_from_feat_p
+from ergorl.data.babel import subject_id_from_feat_p
+from ergorl.data.clips import ClipOutputs, ClipSettings, build_clips, load_clip
 from ergorl.errors import ErgoRLError
 
 CATEGORIES = yaml.safe_load(open("config/config.yaml"))["selection"]["categories"]

@@ -145,7 +145,7 @@ RISK_RULES = {"risk_windows", "train_teacher", "calibrate_teacher", "distill_stu
     ("risk/evaluation.py", {"evaluate_risk", "risk_calibration_figure"}),
     ("report/rto_terminations.py", {"rto_terminations_figure"}),
     ("sim/render.py", {"postures"}),
-    ("data/babel.py", None),  # clips and everything after it, not the embedded generators
+    ("data/selection.py", None),  # clips and everything after it, not the embedded generators
 ])
 def test_touching_a_module_reruns_exactly_its_rules(moved, module, expected):
     """An edit (Snakemake compares checksums, so a bare touch is not one) reruns the rules whose

@@ -8,6 +8,7 @@ Quirks handled: the top level is a dict keyed by sequence id; ``frame_ann`` may 
 from __future__ import annotations
 
 import json
+import re
 import logging
 from dataclasses import dataclass
 from pathlib import Path, PurePosixPath
@@ -150,3 +151,15 @@ def resolve_feat_p(feat_p: str, amass_root: str | Path) -> Path | None:
         if path.is_file():
             return path
     return None
+
+
+def subject_id_from_feat_p(feat_p: str) -> str:
+    """``DS/DS/subject/file.npz`` -> ``DS_subject`` (AMASS identifies subjects by folder)."""
+    parts = PurePosixPath(feat_p.replace("\\", "/")).parts
+    dataset, subject = (parts[0], parts[-2]) if len(parts) >= 2 else ("amass", Path(feat_p).stem)
+    return "_".join(slug(part) for part in (dataset, subject))
+
+
+def slug(text: str) -> str:
+    """``text`` with every run of characters other than letters, digits and ``_`` as one ``-``."""
+    return re.sub(r"[^A-Za-z0-9_]+", "-", text).strip("-")

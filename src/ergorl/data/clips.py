@@ -10,7 +10,6 @@ the run fails only when no valid clip remains.
 from __future__ import annotations
 
 import logging
-import re
 from dataclasses import asdict, dataclass
 from pathlib import Path, PurePosixPath
 
@@ -20,7 +19,7 @@ from tqdm import tqdm
 
 from ergorl.smpl.model import SmplBodyModels
 from ergorl.data.amass import load_amass
-from ergorl.data.babel import BabelSequence, load_babel, resolve_feat_p
+from ergorl.data.babel import BabelSequence, load_babel, resolve_feat_p, slug, subject_id_from_feat_p
 from ergorl.data.resample import resample_motion
 from ergorl.data.selection import categories_from_config, frame_actions, frame_mask, select_windows
 from ergorl.errors import DataFormatError, ErgoRLError
@@ -62,21 +61,10 @@ class Skipped:
     reason: str
 
 
-def subject_id_from_feat_p(feat_p: str) -> str:
-    """``DS/DS/subject/file.npz`` -> ``DS_subject`` (AMASS identifies subjects by folder)."""
-    parts = PurePosixPath(feat_p.replace("\\", "/")).parts
-    dataset, subject = (parts[0], parts[-2]) if len(parts) >= 2 else ("amass", Path(feat_p).stem)
-    return "_".join(_slug(part) for part in (dataset, subject))
-
-
-def _slug(text: str) -> str:
-    return re.sub(r"[^A-Za-z0-9_]+", "-", text).strip("-")
-
-
 def clip_id_for(feat_p: str, start_frame: int) -> str:
     stem = PurePosixPath(feat_p.replace("\\", "/")).name
     stem = stem[: -len("_poses.npz")] if stem.endswith("_poses.npz") else Path(stem).stem
-    return f"{subject_id_from_feat_p(feat_p)}__{_slug(stem)}__f{start_frame:05d}"
+    return f"{subject_id_from_feat_p(feat_p)}__{slug(stem)}__f{start_frame:05d}"
 
 
 def _too_short_reasons(seq: BabelSequence, categories, n_frames: int, settings: ClipSettings) -> list[str]:

@@ -27,8 +27,7 @@ from tqdm import tqdm
 from ergorl.smpl.model import SmplBodyModels
 from ergorl.data.amass import save_amass
 from ergorl.body.norms import ROM_NORMS_DEG, default_strength_index
-from ergorl.data.babel import RENAMED_DATASETS, stageii_name
-from ergorl.data.clips import subject_id_from_feat_p
+from ergorl.data.babel import RENAMED_DATASETS, stageii_name, subject_id_from_feat_p
 from ergorl.embedded.motions import ACTIVITIES, DISTRACTORS, GeneratedMotion, generate_sequence
 from ergorl.embedded.subject import SubjectHabits
 
