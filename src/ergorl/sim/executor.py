@@ -37,6 +37,7 @@ from __future__ import annotations
 
 import logging
 import math
+import struct
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Protocol
@@ -107,6 +108,7 @@ SCALAR_LAYOUT: tuple[tuple[str, int], ...] = (
     ("foot_tangential_force", 2), ("foot_slip", 2),
 )
 SCALAR_WIDTH = sum(width for _, width in SCALAR_LAYOUT)
+_SCALAR_ROW = struct.Struct(f"{SCALAR_WIDTH}d")  # one row of the scalar table (native float64)
 
 
 @dataclass
@@ -237,7 +239,7 @@ class Executor:
         self._qvel_last_start = np.zeros(m.nv)
         self._qvel_end = np.zeros(m.nv)
         self._step = 0
-        self._rollout = Rollout.allocate(DEFAULT_CAPACITY, m.nu)
+        self._use_rollout(Rollout.allocate(DEFAULT_CAPACITY, m.nu))
 
     # ------------------------------------------------------------------------------- episode API
 
@@ -263,7 +265,7 @@ class Executor:
         self._step = 0
         if self.record:
             if self._rollout.capacity != capacity:
-                self._rollout = Rollout.allocate(capacity, m.nu)
+                self._use_rollout(Rollout.allocate(capacity, m.nu))
             else:
                 self._rollout.clear()
 
@@ -362,29 +364,37 @@ class Executor:
         np.copyto(qvel, self._qvel_end)
         return lumbar
 
+    def _use_rollout(self, rollout: Rollout) -> Rollout:
+        """Record into ``rollout`` from now on (its scalar table is written through its bytes)."""
+        self._rollout = rollout
+        self._scalar_bytes = memoryview(rollout.scalars).cast("B")  # C-contiguous (allocate)
+        return rollout
+
     def _write_row(self, reason: str | None) -> None:
         r, v, i = self._rollout, self._views, self._step
-        if i >= r.capacity:
-            self._rollout = r = r.resized(2 * r.capacity)
+        if i >= len(r.frame):
+            r = self._use_rollout(r.resized(2 * r.capacity))
         if reason is not None and r.termination_reason is None:
             r.termination_reason, r.termination_step = reason, i
         r.targets[i] = v.ctrl
         r.actuator_force[i] = v.actuator_force
         r.joint_angles[i] = v.hinges
-        np.take(v.site_xpos, self._key_sites, axis=0, out=r.key_positions[i])
+        v.site_xpos.take(self._key_sites, axis=0, out=r.key_positions[i])
         reading = self.monitor.reading
         lumbar = reading.lumbar
         if lumbar is None:  # diverged: forces and contacts are meaningless, left NaN
             r.scalars[i, :3] = v.pelvis
             return
         (rx, ry, rz), (lx, ly, lz) = v.right_foot_force.tolist(), v.left_foot_force.tolist()
-        right_slip, left_slip = self._foot_slip(reading.feet_in_contact)
-        area = 0.0 if reading.support is None else reading.support.area_m2
-        r.scalars[i] = (  # SCALAR_LAYOUT order
+        feet = reading.feet_in_contact
+        right_slip, left_slip = self._foot_slip(feet) if True in feet else (0.0, 0.0)
+        support = reading.support
+        _SCALAR_ROW.pack_into(  # SCALAR_LAYOUT order, straight into the row's bytes
+            self._scalar_bytes, i * _SCALAR_ROW.size,
             *v.pelvis.tolist(), *reading.com, *reading.balance_com, *lumbar.force_local.tolist(),
-            *lumbar.torque_local.tolist(), lumbar.compression_n, area, reading.com_margin_m,
-            rz, lz, math.hypot(rx, ry), math.hypot(lx, ly), right_slip, left_slip)
-        r.foot_contact[i] = reading.feet_in_contact
+            *lumbar.torque_local.tolist(), lumbar.compression_n, 0.0 if support is None else support.area_m2,
+            reading.com_margin_m, rz, lz, math.hypot(rx, ry), math.hypot(lx, ly), right_slip, left_slip)
+        r.foot_contact[i] = feet
 
     def _foot_slip(self, in_contact: tuple[bool, ...]) -> list[float]:
         """Horizontal speed of each sole's contact-point centroid (0 for a foot off the floor):
@@ -393,11 +403,12 @@ class Executor:
         slip = [0.0] * len(in_contact)
         if not any(in_contact):
             return slip
-        cx, cy, cz = self._views.root_com.tolist()
+        views, centroid = self._views, self.monitor.contacts.centroid
+        cx, cy, cz = views.root_com.tolist()
         for k, touching in enumerate(in_contact):
             if touching:
-                wx, wy, wz, vx, vy, _ = self._views.foot_velocity[k].tolist()
-                px, py, pz = self.monitor.contacts.centroid(k)
+                wx, wy, wz, vx, vy, _ = views.foot_velocity[k].tolist()
+                px, py, pz = centroid(k)
                 rx, ry, rz = px - cx, py - cy, pz - cz
                 slip[k] = math.hypot(vx + wy * rz - wz * ry, vy + wz * rx - wx * rz)
         return slip

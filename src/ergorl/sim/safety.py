@@ -44,8 +44,9 @@ contact) are kept in :attr:`SafetyMonitor.reading` for recording, so they are co
 from __future__ import annotations
 
 import math
+import operator
 from collections.abc import Iterator, Mapping
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, field, fields
 from typing import Any
 
 import mujoco
@@ -116,17 +117,26 @@ class SupportPolygon:
 
     vertices: tuple[Point, ...]
     area_m2: float
+    # (x0, y0, ex, ey, |e|) per edge, computed once: a polygon is reused over many steps
+    _edge_terms: tuple[tuple[float, float, float, float, float], ...] = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        terms = []
+        for (x0, y0), (x1, y1) in self.edges():
+            ex, ey = x1 - x0, y1 - y0
+            terms.append((x0, y0, ex, ey, math.hypot(ex, ey)))
+        object.__setattr__(self, "_edge_terms", tuple(terms))
 
     def edges(self) -> Iterator[tuple[Point, Point]]:
+        """The (start, end) vertex pairs of the counter-clockwise edges."""
         v = self.vertices
         return zip(v, v[1:] + v[:1])
 
     def margin(self, x: float, y: float) -> float:
         """Signed distance of the point (x, y) to the polygon boundary: positive inside, negative outside."""
         nearest = math.inf
-        for (x0, y0), (x1, y1) in self.edges():
-            ex, ey = x1 - x0, y1 - y0
-            distance = (ex * (y - y0) - ey * (x - x0)) / math.hypot(ex, ey)  # to the edge's line, + on its left
+        for x0, y0, ex, ey, length in self._edge_terms:
+            distance = (ex * (y - y0) - ey * (x - x0)) / length  # to the edge's line, + on its left
             if distance < nearest:
                 nearest = distance
         if nearest >= 0.0:
@@ -209,29 +219,47 @@ class FloorContacts:
         table[floor, floor] = _NOT_FLOOR
         self._table: list[list[int]] = table.tolist()
         self.non_foot = False  # a non-sole geom touches the floor
-        self.points: list[Point] = []  # sole-floor contact points (x, y)
         self.feet_in_contact: tuple[bool, ...] = (False,) * self.n_feet
-        self._foot_points: list[list[tuple[float, float, float]]] = [[] for _ in range(self.n_feet)]
+        self._foot_points: list[list[list[float]]] = [[] for _ in range(self.n_feet)]
+        self._data: mujoco.MjData | None = None
+        self._views: dict[int, tuple[np.ndarray, np.ndarray]] = {}  # ncon -> (contact.geom, contact.pos) views
 
     def update(self, data: mujoco.MjData) -> None:
         """Classify this state's contacts."""
         table = self._table
         non_foot = False
-        points: list[Point] = []
-        foot_points: list[list[tuple[float, float, float]]] = [[] for _ in range(self.n_feet)]
-        if data.ncon:
-            contact = data.contact
-            for (g1, g2), (x, y, z) in zip(contact.geom.tolist(), contact.pos.tolist()):
+        foot_points: list[list[list[float]]] = [[] for _ in range(self.n_feet)]
+        ncon = data.ncon
+        if ncon:
+            views = self._views.get(ncon) if data is self._data else None
+            if views is None:
+                views = self._contact_views(data, ncon)
+            geoms, positions = views
+            for (g1, g2), position in zip(geoms.tolist(), positions.tolist()):
                 foot = table[g1][g2]
                 if foot >= 0:
-                    foot_points[foot].append((x, y, z))
-                    points.append((x, y))
+                    foot_points[foot].append(position)
                 elif foot == _OTHER_ON_FLOOR:
                     non_foot = True
         self.non_foot = non_foot
-        self.points = points
         self._foot_points = foot_points
         self.feet_in_contact = tuple(map(bool, foot_points))
+
+    def _contact_views(self, data: mujoco.MjData, ncon: int) -> tuple[np.ndarray, np.ndarray]:
+        """Views of the first ``ncon`` contacts' geom pairs and positions. MuJoCo keeps the
+        contact array at a fixed place in ``data``'s arena, so the views of one contact count stay
+        valid while ``data`` lives (``data.contact`` itself builds a wrapper on every access)."""
+        if data is not self._data:
+            self._data, self._views = data, {}
+        contact = data.contact
+        views = (contact.geom, contact.pos)
+        self._views[ncon] = views
+        return views
+
+    @property
+    def points(self) -> list[Point]:
+        """The sole-floor contact points (x, y) of the last update, foot by foot."""
+        return [(x, y) for mine in self._foot_points for x, y, _ in mine]
 
     def centroid(self, foot: int) -> tuple[float, float, float]:
         """Mean position of one foot's floor contact points (that foot must be in contact)."""
@@ -256,11 +284,17 @@ class SoleFootprints:
         self.corners: tuple[np.ndarray, ...] = tuple(self._corners)  # (4, 3) bottom corners, sole frame
         self._tolerance = tolerance_m
         self._cache: list[tuple[tuple[float, float, float], list[Point]] | None] = [None] * len(self._ids)
+        self._data: mujoco.MjData | None = None
+        self._positions: list[np.ndarray] = []  # geom_xpos rows of the soles in self._data
 
     def clear(self) -> None:
+        """Forget the cached footprints (at the start of an episode)."""
         self._cache = [None] * len(self._ids)
 
     def points(self, data: mujoco.MjData, feet_in_contact: tuple[bool, ...]) -> list[Point]:
+        """Footprint corners (x, y) of the feet in contact, foot by foot."""
+        if data is not self._data:
+            self._data, self._positions = data, [data.geom_xpos[g] for g in self._ids]
         out: list[Point] = []
         for foot, touching in enumerate(feet_in_contact):
             if touching:
@@ -269,7 +303,7 @@ class SoleFootprints:
 
     def _foot(self, data: mujoco.MjData, foot: int) -> list[Point]:
         geom = self._ids[foot]
-        x, y, z = data.geom_xpos[geom].tolist()
+        x, y, z = self._positions[foot].tolist()
         cached = self._cache[foot]
         tol = self._tolerance
         if cached is not None:
@@ -328,14 +362,21 @@ class SupportCache:
     def __init__(self, buffer_m: float, tolerance_m: float = SUPPORT_REUSE_TOLERANCE_M) -> None:
         self.buffer_m = buffer_m
         self.tolerance_m = tolerance_m
-        self._points: list[Point] = []
+        self._points: list[Point] = []  # the points the polygon was built from
+        self._last: list[Point] | None = None  # the points of the last call
         self._polygon: SupportPolygon | None = None
 
     def clear(self) -> None:
-        self._points, self._polygon = [], None
+        """Forget the polygon (at the start of an episode)."""
+        self._points, self._last, self._polygon = [], None, None
 
     def polygon(self, points: list[Point]) -> SupportPolygon | None:
         """The support polygon of these contact points (``None`` without points)."""
+        # Equal to the last call's points (the footprints were reused as they were): that call
+        # kept or rebuilt the polygon so that these points match it, so the answer is the same.
+        if points == self._last and self.tolerance_m >= 0.0:
+            return self._polygon
+        self._last = points
         if not self._same(points):
             self._points = points
             self._polygon = support_polygon(points, self.buffer_m)
@@ -414,6 +455,8 @@ class SafetyMonitor:
         lo, hi = model.jnt_range[hinges].T
         self.hinge_low = lo - limits.joint_limit_tolerance_rad
         self.hinge_high = hi + limits.joint_limit_tolerance_rad
+        self._low_list: list[float] = self.hinge_low.tolist()
+        self._high_list: list[float] = self.hinge_high.tolist()
         self._data: mujoco.MjData | None = None
         self._views: _StateViews | None = None
         self._warnings_at_reset = 0
@@ -447,7 +490,8 @@ class SafetyMonitor:
         moment, in which the COM must stay over the support (False in a dynamic phase of the
         demonstration; the margin is still measured). The measurements go to :attr:`reading`."""
         views = self._views if data is self._data else self._bind(data)
-        if self._diverged(views):
+        qpos = views.qpos.tolist()
+        if self._diverged(views, qpos):
             self.reading = DIVERGED_READING
             return PHYSICS_DIVERGENCE
         limits = self.limits
@@ -465,7 +509,7 @@ class SafetyMonitor:
         unsupported_s = self._unsupported.update(support is None, t_s)
         outside_s = self._com_outside.update(static_balance and margin < 0.0, t_s)
 
-        if self._beyond_joint_limit(views.hinges):
+        if self._beyond_joint_limit(qpos[self.hinge_qpos]):
             return JOINT_LIMIT
         if views.pelvis[2] < limits.fall_pelvis_height_m and views.head[2] < limits.fall_head_height_m:
             return FALL
@@ -501,14 +545,16 @@ class SafetyMonitor:
             x, y, z, total = x + px * force, y + py * force, z + pz * force, total + force
         return x / total, y / total, z / total
 
-    def _diverged(self, views: _StateViews) -> bool:
-        """NaN/inf in the state (a sum is finite only if every term is) or a MuJoCo warning since reset."""
-        q, v, a = views.qpos, views.qvel, views.qacc
-        finite = math.isfinite(sum(q.tolist()) + sum(v.tolist()) + sum(a.tolist()))
+    def _diverged(self, views: _StateViews, qpos: list[float]) -> bool:
+        """NaN/inf in the state (a sum is finite only if every term is) or a MuJoCo warning since
+        reset; ``qpos``: ``views.qpos`` as floats."""
+        finite = math.isfinite(sum(qpos) + sum(views.qvel.tolist()) + sum(views.qacc.tolist()))
         return not finite or sum(views.warnings.tolist()) > self._warnings_at_reset
 
-    def _beyond_joint_limit(self, hinges: np.ndarray) -> bool:
-        return bool(np.maximum(self.hinge_low - hinges, hinges - self.hinge_high).max() > 0.0)
+    def _beyond_joint_limit(self, hinges: list[float]) -> bool:
+        """Any hinge angle (floats, qpos order) below its lower or above its upper limit
+        (tolerance included)."""
+        return any(map(operator.lt, hinges, self._low_list)) or any(map(operator.gt, hinges, self._high_list))
 
 
 def _as_slice(addresses: np.ndarray) -> slice:
