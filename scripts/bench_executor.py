@@ -24,7 +24,9 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
+from ergorl.rates import CONTROL_SUBSTEPS
 from ergorl.sim import humanoid as H
+from ergorl.sim import standing as ST
 from ergorl.sim.executor import Executor
 
 SUBJECT = (1.75, 75.0, "male")
@@ -41,7 +43,7 @@ def bare_loop(model: mujoco.MjModel, qpos: np.ndarray, targets: np.ndarray, epis
         mujoco.mj_forward(model, data)
         for target in targets:
             data.ctrl[:] = target
-            for _ in range(H.CONTROL_SUBSTEPS):
+            for _ in range(CONTROL_SUBSTEPS):
                 mujoco.mj_step(model, data)
     return time.perf_counter() - start
 
@@ -67,12 +69,12 @@ def main() -> None:
     args = parser.parse_args()
 
     with tempfile.TemporaryDirectory() as tmp:
-        xml = H.write_humanoid_xml(H.synthetic_subject(*SUBJECT), Path(tmp) / "subject.xml")
+        xml = H.write_humanoid_xml(ST.synthetic_subject(*SUBJECT), Path(tmp) / "subject.xml")
         executor = Executor(xml)
     if args.rebuild_support:
         executor.monitor.support.tolerance_m = -1.0  # never reuse the last polygon
     model = executor.model
-    qpos = H.stand_qpos(model)
+    qpos = ST.stand_qpos(model)
     targets = np.zeros((EPISODE_STEPS, model.nu))
     steps = args.episodes * EPISODE_STEPS
 

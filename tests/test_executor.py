@@ -12,7 +12,10 @@ import pytest
 
 from ergorl.sim import humanoid as H
 from ergorl.sim import safety as S
-from ergorl.sim.executor import SCALAR_LAYOUT, SCALAR_WIDTH, Executor, Rollout, reference_key_positions
+from ergorl.sim import standing as ST
+from ergorl.sim import tables as T
+from ergorl.sim.executor import Executor, reference_key_positions
+from ergorl.sim.records import SCALAR_LAYOUT, SCALAR_WIDTH, Rollout
 
 SUBJECT = (1.65, 60.0, "neutral")
 FRAMES = 240
@@ -35,7 +38,7 @@ class StandInScene:
 
 @pytest.fixture(scope="module")
 def subject() -> dict:
-    return H.synthetic_subject(*SUBJECT)
+    return ST.synthetic_subject(*SUBJECT)
 
 
 @pytest.fixture(scope="module")
@@ -50,7 +53,7 @@ def executor(xml) -> Executor:
 
 @pytest.fixture(scope="module")
 def standing(executor) -> dict[str, np.ndarray]:
-    qpos = np.tile(H.stand_qpos(executor.model), (FRAMES, 1))
+    qpos = np.tile(ST.stand_qpos(executor.model), (FRAMES, 1))
     return {"qpos": qpos, "qvel": np.zeros((FRAMES, executor.model.nv))}
 
 
@@ -60,7 +63,7 @@ def standing_rollout(executor, standing) -> Rollout:
 
 
 def hinge(name: str) -> int:
-    return 7 + H.JOINT_NAMES.index(name)
+    return T.FREE_JOINT_NQ + T.JOINT_NAMES.index(name)
 
 
 def upper_body_weight(model: mujoco.MjModel) -> float:
@@ -70,12 +73,12 @@ def upper_body_weight(model: mujoco.MjModel) -> float:
 def leaning_reference(model: mujoco.MjModel, ankle_deg: float = 15.0, trunk_deg: float = 60.0) -> dict:
     """Ankles dorsiflexed (the straight body tips forward over the toes), trunk flexed and arms
     raised forward, ramped in over 1 s."""
-    qpos = np.tile(H.stand_qpos(model), (FRAMES, 1))
+    qpos = np.tile(ST.stand_qpos(model), (FRAMES, 1))
     ramp = np.clip(np.arange(FRAMES) / 30.0, 0.0, 1.0)
     for side in ("right", "left"):
-        qpos[:, hinge(f"{side}_ankle_y")] = H.FLEXION_SIGN[f"{side}_ankle_y"] * math.radians(ankle_deg) * ramp
-        qpos[:, hinge(f"{side}_shoulder_y")] = H.FLEXION_SIGN[f"{side}_shoulder_y"] * math.radians(90.0) * ramp
-    qpos[:, hinge("abdomen_y")] = H.FLEXION_SIGN["abdomen_y"] * math.radians(trunk_deg) * ramp
+        qpos[:, hinge(f"{side}_ankle_y")] = T.FLEXION_SIGN[f"{side}_ankle_y"] * math.radians(ankle_deg) * ramp
+        qpos[:, hinge(f"{side}_shoulder_y")] = T.FLEXION_SIGN[f"{side}_shoulder_y"] * math.radians(90.0) * ramp
+    qpos[:, hinge("abdomen_y")] = T.FLEXION_SIGN["abdomen_y"] * math.radians(trunk_deg) * ramp
     return {"qpos": qpos, "qvel": np.zeros((FRAMES, model.nv))}
 
 
@@ -103,7 +106,7 @@ def test_records_have_the_documented_shapes(executor, standing_rollout):
     r, nu = standing_rollout, executor.model.nu
     n = r.steps
     assert (r.targets.shape, r.actuator_force.shape, r.joint_angles.shape) == ((n, nu),) * 3
-    assert r.key_positions.shape == (n, len(H.KEY_SITES), 3) and r.foot_contact.dtype == bool
+    assert r.key_positions.shape == (n, len(T.KEY_SITES), 3) and r.foot_contact.dtype == bool
     assert r.scalars.shape == (n, SCALAR_WIDTH)
     for name, width in SCALAR_LAYOUT:
         assert getattr(r, name).shape == ((n,) if width == 1 else (n, width))
@@ -113,9 +116,9 @@ def test_records_have_the_documented_shapes(executor, standing_rollout):
     data = mujoco.MjData(executor.model)
     data.qpos[:] = executor.data.qpos
     mujoco.mj_kinematics(executor.model, data)
-    np.testing.assert_allclose(r.key_positions[-1], data.site_xpos[[executor.model.site(s).id for s in H.KEY_SITES]])
-    np.testing.assert_allclose(r.joint_angles[-1], executor.data.qpos[7:])
-    np.testing.assert_allclose(r.pelvis_position[-1], executor.data.qpos[:3])
+    np.testing.assert_allclose(r.key_positions[-1], data.site_xpos[[executor.model.site(s).id for s in T.KEY_SITES]])
+    np.testing.assert_allclose(r.joint_angles[-1], executor.data.qpos[T.HINGE_QPOS])
+    np.testing.assert_allclose(r.pelvis_position[-1], executor.data.qpos[T.ROOT_POS])
 
 
 def test_reference_key_positions_come_from_the_file_or_kinematics(executor, standing):
@@ -129,14 +132,14 @@ def test_lumbar_records_equal_mujoco_sensors(subject, tmp_path):
     """The recorded wrench is the last substep's, exactly what force/torque sensors on l5s1 read."""
     spec = H.build_humanoid(subject)
     for name, kind in (("force", mujoco.mjtSensor.mjSENS_FORCE), ("torque", mujoco.mjtSensor.mjSENS_TORQUE)):
-        spec.add_sensor(name=name, type=kind, objtype=mujoco.mjtObj.mjOBJ_SITE, objname=H.L5S1_SITE)
+        spec.add_sensor(name=name, type=kind, objtype=mujoco.mjtObj.mjOBJ_SITE, objname=T.L5S1_SITE)
     spec.compile()
     path = tmp_path / "with_sensors.xml"
     path.write_text(spec.to_xml())
     executor = Executor(path, scene=StandInScene(payload_kg=8.0))
-    executor.reset(H.stand_qpos(executor.model), np.zeros(executor.model.nv))
+    executor.reset(ST.stand_qpos(executor.model), np.zeros(executor.model.nv))
     target = np.zeros(executor.model.nu)
-    target[H.JOINT_NAMES.index("abdomen_y")] = 0.4
+    target[T.JOINT_NAMES.index("abdomen_y")] = 0.4
     for _ in range(5):
         executor.step(target)
     r = executor.rollout()
@@ -153,7 +156,7 @@ def forward_stance(reference: dict[str, np.ndarray], dorsiflexion_rad: float = 0
     it over backwards within ~2 s; this puts the centre of gravity over the mid-foot."""
     qpos = reference["qpos"].copy()
     for side in ("right", "left"):
-        qpos[:, hinge(f"{side}_ankle_y")] = H.FLEXION_SIGN[f"{side}_ankle_y"] * dorsiflexion_rad
+        qpos[:, hinge(f"{side}_ankle_y")] = T.FLEXION_SIGN[f"{side}_ankle_y"] * dorsiflexion_rad
     return {"qpos": qpos, "qvel": reference["qvel"]}
 
 
@@ -204,7 +207,7 @@ def test_nan_state_ends_with_physics_divergence(executor, standing, mujoco_log_i
 
 
 def test_exploding_velocity_ends_with_physics_divergence(executor, mujoco_log_in_tmp):
-    executor.reset(H.stand_qpos(executor.model), np.full(executor.model.nv, 1e12))
+    executor.reset(ST.stand_qpos(executor.model), np.full(executor.model.nv, 1e12))
     info = executor.step(np.zeros(executor.model.nu))
     assert info.termination == S.PHYSICS_DIVERGENCE and info.done and math.isnan(info.l5s1_compression_n)
     assert executor.rollout().termination_reason == S.PHYSICS_DIVERGENCE
@@ -215,7 +218,7 @@ def test_exploding_velocity_ends_with_physics_divergence(executor, mujoco_log_in
 
 def test_step_clips_targets_and_records_grow(executor):
     model = executor.model
-    executor.reset(H.stand_qpos(model), np.zeros(model.nv), capacity=4)
+    executor.reset(ST.stand_qpos(model), np.zeros(model.nv), capacity=4)
     target = np.full(model.nu, 10.0)
     infos = [executor.step(target) for _ in range(6)]
     assert [i.step for i in infos] == list(range(6))
@@ -230,9 +233,9 @@ def test_residuals_are_added_to_the_reference(executor, standing, standing_rollo
     zero = executor.play_reference(standing, residuals=np.zeros((FRAMES, executor.model.nu)))
     np.testing.assert_allclose(zero.joint_angles, standing_rollout.joint_angles)
     residuals = np.zeros((FRAMES, executor.model.nu))
-    residuals[:, H.JOINT_NAMES.index("right_elbow")] = -0.3
+    residuals[:, T.JOINT_NAMES.index("right_elbow")] = -0.3
     bent = executor.play_reference(standing, residuals=residuals)
-    np.testing.assert_allclose(bent.targets[:, H.JOINT_NAMES.index("right_elbow")], -0.3)
+    np.testing.assert_allclose(bent.targets[:, T.JOINT_NAMES.index("right_elbow")], -0.3)
     assert bent.summary.joint_angle_rmse_rad > standing_rollout.summary.joint_angle_rmse_rad
     with pytest.raises(ValueError, match="residuals"):
         executor.play_reference(standing, residuals=np.zeros((FRAMES, 3)))

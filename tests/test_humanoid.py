@@ -11,7 +11,11 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from ergorl.errors import ConfigError
+from ergorl.sim import arena as A
 from ergorl.sim import humanoid as H
+from ergorl.sim import standing as ST
+from ergorl.sim import subject as P
+from ergorl.sim import tables as T
 from ergorl.sim.gains import ASE_GAINS, GainScale, strength_modulation
 
 # (stature m, mass kg, gender): the sweep of the brief, lightest female to heaviest male.
@@ -27,7 +31,7 @@ def reference() -> mujoco.MjModel:
 
 @pytest.fixture(scope="module")
 def subjects() -> dict[tuple, dict]:
-    return {key: H.synthetic_subject(*key) for key in SWEEP}
+    return {key: ST.synthetic_subject(*key) for key in SWEEP}
 
 
 def names(model: mujoco.MjModel, kind: str, n: int) -> list[str]:
@@ -37,7 +41,7 @@ def names(model: mujoco.MjModel, kind: str, n: int) -> list[str]:
 def world_pos(model: mujoco.MjModel, hinges: dict[str, float], body: str, local=(0.0, 0.0, 0.0)) -> np.ndarray:
     """World position of a point of ``body`` with the given hinge angles (others zero)."""
     data = mujoco.MjData(model)
-    data.qpos[:] = H.stand_qpos(model)
+    data.qpos[:] = ST.stand_qpos(model)
     for name, angle in hinges.items():
         data.qpos[model.joint(name).qposadr[0]] = angle
     mujoco.mj_kinematics(model, data)
@@ -51,21 +55,21 @@ def world_pos(model: mujoco.MjModel, hinges: dict[str, float], body: str, local=
 def test_structure(reference):
     m = reference
     assert (m.nq, m.nv, m.nu, m.nbody) == (35, 34, 28, 16)
-    assert names(m, "body", m.nbody)[1:] == list(H.BODY_NAMES)
-    assert names(m, "joint", m.njnt) == ["root", *H.JOINT_NAMES]
-    assert names(m, "actuator", m.nu) == list(H.JOINT_NAMES)
-    assert len(H.JOINT_NAMES) == 28 and H.JOINT_NAMES[:3] == ("abdomen_x", "abdomen_y", "abdomen_z")
+    assert names(m, "body", m.nbody)[1:] == list(T.BODY_NAMES)
+    assert names(m, "joint", m.njnt) == ["root", *T.JOINT_NAMES]
+    assert names(m, "actuator", m.nu) == list(T.JOINT_NAMES)
+    assert len(T.JOINT_NAMES) == 28 and T.JOINT_NAMES[:3] == ("abdomen_x", "abdomen_y", "abdomen_z")
     assert m.joint("root").type == mujoco.mjtJoint.mjJNT_FREE
     assert all(m.jnt_type[1:] == mujoco.mjtJoint.mjJNT_HINGE) and all(m.jnt_limited[1:])
     # one actuator per hinge, acting on the hinge of its name, qpos order
-    assert [m.joint(int(j)).name for j in m.actuator_trnid[:, 0]] == list(H.JOINT_NAMES)
+    assert [m.joint(int(j)).name for j in m.actuator_trnid[:, 0]] == list(T.JOINT_NAMES)
     assert list(m.jnt_qposadr[1:]) == list(range(7, 35))
-    for site in (*H.KEY_SITES, H.L5S1_SITE):
+    for site in (*T.KEY_SITES, T.L5S1_SITE):
         assert m.site(site).id >= 0
-    assert m.site_bodyid[m.site(H.L5S1_SITE).id] == m.body("torso").id
-    for sole in H.SOLE_GEOMS:
+    assert m.site_bodyid[m.site(T.L5S1_SITE).id] == m.body("torso").id
+    for sole in T.SOLE_GEOMS:
         assert m.geom(sole).type == mujoco.mjtGeom.mjGEOM_BOX
-    floor = m.geom(H.FLOOR_GEOM)
+    floor = m.geom(A.FLOOR_GEOM)
     assert floor.type == mujoco.mjtGeom.mjGEOM_PLANE and floor.condim == 3 and floor.friction[0] == 1.0
     assert all(m.geom_condim == 3)
     assert m.opt.timestep == pytest.approx(1 / 120) and m.opt.integrator == mujoco.mjtIntegrator.mjINT_IMPLICITFAST
@@ -74,7 +78,7 @@ def test_structure(reference):
 
 def test_ranges_and_ctrlrange_match_the_table(reference):
     m = reference
-    table_rad = np.radians([H.REFERENCE_RANGES_DEG[n] for n in H.JOINT_NAMES])
+    table_rad = np.radians([T.REFERENCE_RANGES_DEG[n] for n in T.JOINT_NAMES])
     np.testing.assert_allclose(m.jnt_range[1:], table_rad, atol=1e-12)
     np.testing.assert_allclose(m.actuator_ctrlrange, m.jnt_range[1:], atol=1e-12)
     assert tuple(np.degrees(m.joint("left_shoulder_x").range)) == pytest.approx((-45, 180))
@@ -84,7 +88,7 @@ def test_ranges_and_ctrlrange_match_the_table(reference):
 
 def test_pd_is_position_kp_with_joint_damping():
     m = H.build_humanoid(None, stiffness=1.0, damping=1.0).compile()  # the plain base set
-    for i, name in enumerate(H.JOINT_NAMES):
+    for i, name in enumerate(T.JOINT_NAMES):
         group = next(g for g in ASE_GAINS if g in name)
         gains = ASE_GAINS[group]
         dof = m.joint(name).dofadr[0]
@@ -101,21 +105,21 @@ def test_pd_is_position_kp_with_joint_damping():
 def test_reference_mass_height_and_stand_pose(reference):
     m = reference
     assert m.body_subtreemass[1] == pytest.approx(48.9, rel=0.03)
-    assert m.body_subtreemass[1] == pytest.approx(H.reference_mass_kg(), abs=1e-9)
-    assert H.standing_height(m) == pytest.approx(1.61, rel=0.03)
-    qpos = H.stand_qpos(m)
+    assert m.body_subtreemass[1] == pytest.approx(P.reference_mass_kg(), abs=1e-9)
+    assert ST.standing_height(m) == pytest.approx(1.61, rel=0.03)
+    qpos = ST.stand_qpos(m)
     assert qpos[2] == pytest.approx(0.8814, abs=1e-3)  # humanoid.md 1a
-    assert np.all(qpos[7:] == 0) and tuple(qpos[3:7]) == (1, 0, 0, 0)
+    assert np.all(qpos[T.HINGE_QPOS] == 0) and tuple(qpos[T.ROOT_QUAT]) == (1, 0, 0, 0)
     data = mujoco.MjData(m)
     data.qpos[:] = qpos
     mujoco.mj_kinematics(m, data)
-    lowest = min(H._geom_z_extent(m, data, m.geom(s).id)[0] for s in H.SOLE_GEOMS)
+    lowest = min(ST.geom_z_extent(m, data, m.geom(s).id)[0] for s in T.SOLE_GEOMS)
     assert lowest == pytest.approx(0.0, abs=1e-12)
 
 
 @pytest.mark.parametrize("gains", ["ase"])
 def test_reference_stands_with_ase_gains(gains):
-    result = H.simulate_standing(H.build_humanoid(gains=gains, stiffness=1.0, damping=1.0).compile())
+    result = ST.simulate_standing(H.build_humanoid(gains=gains, stiffness=1.0, damping=1.0).compile())
     assert result.pelvis_drop_m < 0.03 and result.horizontal_drift_m < 0.02
     assert result.non_foot_floor_contacts == 0 and result.max_final_joint_speed < 0.05
     assert result.floor_force_n == pytest.approx(result.weight_n, rel=1e-3)
@@ -123,7 +127,7 @@ def test_reference_stands_with_ase_gains(gains):
 
 def test_isaacgymenvs_gains_fall():
     """humanoid.md 1c: the IsaacGymEnvs ankles (2 x 200 N m/rad) are below m g h ~ 417."""
-    result = H.simulate_standing(H.build_humanoid(gains="isaacgymenvs", stiffness=1.0, damping=1.0).compile())
+    result = ST.simulate_standing(H.build_humanoid(gains="isaacgymenvs", stiffness=1.0, damping=1.0).compile())
     assert result.pelvis_drop_m > 0.3
 
 
@@ -133,7 +137,7 @@ def test_isaacgymenvs_gains_fall():
 @pytest.mark.parametrize("key", SWEEP, ids=lambda k: f"{k[1]:.0f}kg_{k[0]}m")
 def test_subject_stands_still(subjects, key):
     model = H.build_humanoid(subjects[key]).compile()
-    result = H.simulate_standing(model, steps=600)
+    result = ST.simulate_standing(model, steps=600)
     assert result.pelvis_drop_m < 0.03
     assert result.horizontal_drift_m < 0.02
     assert result.non_foot_floor_contacts == 0
@@ -145,30 +149,30 @@ def test_subject_mass_and_stature(subjects, key):
     subject = subjects[key]
     model = H.build_humanoid(subject).compile()
     assert model.body_subtreemass[1] == pytest.approx(subject["mass_kg"], abs=1e-6)
-    fractions = H.mass_fractions(subject["gender"])
+    fractions = P.mass_fractions(subject["gender"])
     for body, fraction in fractions.items():
         assert model.body(body).mass[0] == pytest.approx(fraction * subject["mass_kg"], rel=1e-9)
     # Stature follows the segments: sole-to-ankle, shank, thigh, trunk, neck-to-crown.
-    ratios = H.length_ratios(subject)
+    ratios = P.length_ratios(subject)
     sole_to_ankle, neck_to_crown = 0.0225 + 0.0275, 0.175 + 0.095
-    hips_to_neck = ratios["trunk"] * (H._PELVIS_TO_TORSO_M + H._TORSO_TO_NECK_M)
+    hips_to_neck = ratios["trunk"] * (T._PELVIS_TO_TORSO_M + T._TORSO_TO_NECK_M)
     expected = (ratios["foot"] * sole_to_ankle + subject["shank_m"] + subject["thigh_m"]
                 + hips_to_neck + ratios["neck_head"] * neck_to_crown)
-    assert H.standing_height(model) == pytest.approx(expected, abs=1e-9)
-    assert H.standing_height(model) == pytest.approx(subject["stature_m"], rel=0.03)
+    assert ST.standing_height(model) == pytest.approx(expected, abs=1e-9)
+    assert ST.standing_height(model) == pytest.approx(subject["stature_m"], rel=0.03)
 
 
 def test_subject_offsets_are_its_segment_lengths(subjects):
     subject = subjects[HEAVIEST]
     m = H.build_humanoid(subject).compile()
     data = mujoco.MjData(m)
-    data.qpos[:] = H.stand_qpos(m)
+    data.qpos[:] = ST.stand_qpos(m)
     mujoco.mj_kinematics(m, data)
 
     def dist(a: str, b: str) -> float:
         return float(np.linalg.norm(data.xpos[m.body(a).id] - data.xpos[m.body(b).id]))
 
-    for side in H.SIDES:
+    for side in T.SIDES:
         assert dist(f"{side}_upper_arm", f"{side}_lower_arm") == pytest.approx(subject["upper_arm_m"])
         assert dist(f"{side}_lower_arm", f"{side}_hand") == pytest.approx(subject["forearm_m"])
         assert dist(f"{side}_thigh", f"{side}_shin") == pytest.approx(subject["thigh_m"])
@@ -184,7 +188,7 @@ def test_rom_narrows_the_right_end(subjects):
     subject = dict(subjects[(1.75, 75.0, "male")])
     subject.update(rom_hip_flexion_deg=100.0, rom_knee_flexion_deg=120.0, rom_shoulder_abduction_deg=150.0,
                    rom_trunk_extension_deg=20.0, rom_ankle_dorsiflexion_deg=15.0, rom_trunk_rotation_deg=30.0)
-    ranges = H.narrowed_ranges_deg(subject)
+    ranges = P.narrowed_ranges_deg(subject)
     assert ranges["right_hip_y"] == (-100.0, min(60.0, subject["rom_hip_extension_deg"]))
     assert ranges["left_hip_y"][0] == -100.0
     assert ranges["right_knee"] == (0.0, 120.0) and ranges["left_knee"] == (0.0, 120.0)
@@ -199,26 +203,26 @@ def test_rom_narrows_the_right_end(subjects):
 
 def test_gain_scaling_formulas(subjects):
     subject = subjects[HEAVIEST]
-    params = H.humanoid_parameters(subject, stiffness=1.0, damping=1.0)
-    m_ratio = subject["mass_kg"] / H.reference_mass_kg()
-    h_ratio = H.height_ratio(H.length_ratios(subject))
+    params = P.humanoid_parameters(subject, stiffness=1.0, damping=1.0)
+    m_ratio = subject["mass_kg"] / P.reference_mass_kg()
+    h_ratio = P.height_ratio(P.length_ratios(subject))
     sigma = strength_modulation(subject["strength_index"], subject["mass_kg"])
     assert sigma == pytest.approx(1.0)  # default male index: no modulation beyond size
     assert params.gain_scale == GainScale(m_ratio * h_ratio, m_ratio * h_ratio**1.5, m_ratio * h_ratio**2,
                                           m_ratio * h_ratio * sigma)
     assert params.gains["right_ankle_y"].kp == pytest.approx(400.0 * m_ratio * h_ratio)
-    female = H.humanoid_parameters(subjects[(1.55, 50.0, "female")], stiffness=1.0, damping=1.0)
+    female = P.humanoid_parameters(subjects[(1.55, 50.0, "female")], stiffness=1.0, damping=1.0)
     assert female.gain_scale.torque_limit == pytest.approx(0.67 * female.gain_scale.kp)
 
 
 @settings(max_examples=15, deadline=None)
 @given(stature=st.floats(1.5, 1.95), mass=st.floats(50.0, 100.0), gender=st.sampled_from(["male", "female", "neutral"]))
 def test_any_subject_compiles_with_exact_mass(subjects, stature, mass, gender):
-    subject = H.synthetic_subject(stature, mass, gender)
+    subject = ST.synthetic_subject(stature, mass, gender)
     model = H.build_humanoid(subject).compile()
     assert model.body_subtreemass[1] == pytest.approx(mass, abs=1e-6)
     assert np.all(model.jnt_range[1:, 0] <= 0) and np.all(model.jnt_range[1:, 1] >= 0)
-    table = np.radians([H.REFERENCE_RANGES_DEG[n] for n in H.JOINT_NAMES])
+    table = np.radians([T.REFERENCE_RANGES_DEG[n] for n in T.JOINT_NAMES])
     assert np.all(model.jnt_range[1:, 0] >= table[:, 0] - 1e-12) and np.all(model.jnt_range[1:, 1] <= table[:, 1] + 1e-12)
 
 
@@ -259,13 +263,13 @@ def test_flexion_sign_table_by_forward_kinematics(reference):
     zero = {}
 
     def moved(hinge: str, body: str, local=(0.0, 0.0, 0.0), sign: int | None = None) -> np.ndarray:
-        angle = bend * (H.FLEXION_SIGN[hinge] if sign is None else sign)
+        angle = bend * (T.FLEXION_SIGN[hinge] if sign is None else sign)
         return world_pos(m, {hinge: angle}, body, local) - world_pos(m, zero, body, local)
 
     assert moved("abdomen_y", "head")[0] > 0.05  # trunk flexion tilts the head forward
     assert moved("neck_y", "head", (0, 0, 0.175))[0] > 0.05
     toe = (0.1335, 0.0, -0.05)
-    for side in H.SIDES:
+    for side in T.SIDES:
         knee, hand = moved(f"{side}_hip_y", f"{side}_shin"), moved(f"{side}_shoulder_y", f"{side}_hand")
         assert knee[0] > 0.1  # hip flexion: knee forward
         assert moved(f"{side}_knee", f"{side}_foot")[0] < -0.1  # knee flexion: ankle backward
@@ -274,9 +278,9 @@ def test_flexion_sign_table_by_forward_kinematics(reference):
         assert moved(f"{side}_ankle_y", f"{side}_foot", toe)[2] > 0.02  # dorsiflexion: toes up
         outward = 1.0 if side == "left" else -1.0
         for hinge, body in ((f"{side}_shoulder_x", f"{side}_hand"), (f"{side}_hip_x", f"{side}_shin")):
-            assert outward * moved(hinge, body, sign=H.ABDUCTION_SIGN[hinge])[1] > 0.05  # abduction: outward
-    assert H.FLEXION_SIGN["abdomen_y"] == 1 and H.FLEXION_SIGN["right_hip_y"] == -1
-    assert H.FLEXION_SIGN["right_knee"] == 1 and H.FLEXION_SIGN["left_shoulder_y"] == -1
+            assert outward * moved(hinge, body, sign=T.ABDUCTION_SIGN[hinge])[1] > 0.05  # abduction: outward
+    assert T.FLEXION_SIGN["abdomen_y"] == 1 and T.FLEXION_SIGN["right_hip_y"] == -1
+    assert T.FLEXION_SIGN["right_knee"] == 1 and T.FLEXION_SIGN["left_shoulder_y"] == -1
 
 
 # ----------------------------------------------------------------------------------- stability
@@ -286,7 +290,7 @@ def test_flexion_sign_table_by_forward_kinematics(reference):
 def test_random_targets_do_not_diverge(subjects, which):
     subject = None if which == "reference" else subjects[HEAVIEST]
     model = H.build_humanoid(subject).compile()
-    max_speed = H.random_target_rollout(model, control_steps=240, seed=0)  # raises on NaN/warnings
+    max_speed = ST.random_target_rollout(model, control_steps=240, seed=0)  # raises on NaN/warnings
     assert math.isfinite(max_speed) and max_speed < 50.0
 
 
@@ -298,9 +302,9 @@ def test_stiffness_and_damping_multiply_servo_gains_not_torque_limits():
     assert stiff.dof_damping[base.jnt_dofadr[j]] == pytest.approx(0.5 * base.dof_damping[base.jnt_dofadr[j]])
     assert stiff.dof_armature[base.jnt_dofadr[j]] == pytest.approx(3 * base.dof_armature[base.jnt_dofadr[j]])
     np.testing.assert_allclose(stiff.actuator_forcerange, base.actuator_forcerange)
-    standing = H.simulate_standing(stiff)
+    standing = ST.simulate_standing(stiff)
     assert standing.horizontal_drift_m < 0.01 and standing.non_foot_floor_contacts == 0
-    assert H.random_target_rollout(stiff, seed=1) < 20.0
+    assert ST.random_target_rollout(stiff, seed=1) < 20.0
     with pytest.raises(ConfigError):
         H.build_humanoid(None, stiffness=0.0)
     with pytest.raises(ConfigError, match="damping"):

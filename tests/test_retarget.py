@@ -10,7 +10,8 @@ from ergorl.smpl.skeleton import JOINT_INDEX as J
 from ergorl.smpl.model import SmplBodyModels
 from ergorl.body.subjects import default_descriptors
 from ergorl.smpl.motion import BodyMotion
-from ergorl.sim.humanoid import JOINT_NAMES, SOLE_GEOMS, write_humanoid_xml
+from ergorl.sim.humanoid import write_humanoid_xml
+from ergorl.sim.tables import FREE_JOINT_NQ, HINGE_QPOS, JOINT_NAMES, SOLE_GEOMS
 from ergorl.sim.references import phase_indices
 from ergorl.sim.retarget import _geom_bottom, hinge_ranges, ik_model, normalise_root, solve_clip
 
@@ -58,15 +59,15 @@ def test_retargeted_squat_is_within_limits_and_accurate(subject_and_model):
     joints = squat_motion(models, betas)
     result = solve_clip(model, joints)
     lo, hi = hinge_ranges(model)
-    assert np.all(result.qpos[:, 7:] >= lo) and np.all(result.qpos[:, 7:] <= hi)
+    assert np.all(result.qpos[:, HINGE_QPOS] >= lo) and np.all(result.qpos[:, HINGE_QPOS] <= hi)
     errors = result.errors_m
     assert errors.mean() < 0.03 and np.percentile(errors, 95) < 0.06
     assert abs(np.degrees(result.heading_rad)) > 10  # the source faced another way
     # knees flex in the squat and the body ends lower
-    knee = result.qpos[:, 7 + JOINT_NAMES.index("right_knee")]
+    knee = result.qpos[:, FREE_JOINT_NQ + JOINT_NAMES.index("right_knee")]
     assert knee.max() - knee[0] > 1.0 and result.qpos[:, 2].min() < result.qpos[0, 2] - 0.2
     # smooth: no frame-to-frame pops
-    assert np.abs(np.diff(result.qpos[:, 7:], axis=0)).max() < 0.2
+    assert np.abs(np.diff(result.qpos[:, HINGE_QPOS], axis=0)).max() < 0.2
 
 
 def test_floor_correction_puts_the_lowest_sole_on_the_floor(subject_and_model):

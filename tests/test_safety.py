@@ -12,8 +12,13 @@ from hypothesis import strategies as st
 from scipy.spatial import ConvexHull
 
 from ergorl.errors import ConfigError
+from ergorl.rates import CONTROL_SUBSTEPS
+from ergorl.sim import contacts as C
 from ergorl.sim import humanoid as H
 from ergorl.sim import safety as S
+from ergorl.sim import standing as ST
+from ergorl.sim import support as SP
+from ergorl.sim import tables as T
 from ergorl.sim.lumbar import (
     FLEXION_AXIS, MOMENT_ARM_M, TORSO_BODY, LumbarWrench, l5s1_compression, lumbar_wrench,
 )
@@ -26,7 +31,7 @@ G = 9.81
 
 @pytest.fixture(scope="module")
 def subject() -> dict:
-    return H.synthetic_subject(*SUBJECT)
+    return ST.synthetic_subject(*SUBJECT)
 
 
 @pytest.fixture(scope="module")
@@ -47,7 +52,7 @@ def mounted(subject) -> mujoco.MjModel:
 
 
 def hinge_index(name: str) -> int:
-    return H.JOINT_NAMES.index(name)
+    return T.JOINT_NAMES.index(name)
 
 
 def upper_body_weight(model: mujoco.MjModel) -> float:
@@ -56,10 +61,10 @@ def upper_body_weight(model: mujoco.MjModel) -> float:
 
 def stoop_targets(flexion_deg: float) -> np.ndarray:
     """Trunk flexed forward, shoulders flexed by the same angle (arms hang vertically)."""
-    targets = np.zeros(len(H.JOINT_NAMES))
-    targets[hinge_index("abdomen_y")] = H.FLEXION_SIGN["abdomen_y"] * math.radians(flexion_deg)
+    targets = np.zeros(len(T.JOINT_NAMES))
+    targets[hinge_index("abdomen_y")] = T.FLEXION_SIGN["abdomen_y"] * math.radians(flexion_deg)
     for side in ("right", "left"):
-        targets[hinge_index(f"{side}_shoulder_y")] = H.FLEXION_SIGN[f"{side}_shoulder_y"] * math.radians(flexion_deg)
+        targets[hinge_index(f"{side}_shoulder_y")] = T.FLEXION_SIGN[f"{side}_shoulder_y"] * math.radians(flexion_deg)
     return targets
 
 
@@ -102,8 +107,8 @@ def quasi_static(model: mujoco.MjModel, qpos: np.ndarray, payload_kg: float) -> 
 
 
 def stoop_qpos(model: mujoco.MjModel, flexion_deg: float) -> np.ndarray:
-    qpos = H.stand_qpos(model) if model.nq == 35 else np.zeros(model.nq)
-    qpos[-len(H.JOINT_NAMES):] = stoop_targets(flexion_deg)
+    qpos = ST.stand_qpos(model) if model.nq == 35 else np.zeros(model.nq)
+    qpos[-len(T.JOINT_NAMES):] = stoop_targets(flexion_deg)
     return qpos
 
 
@@ -112,11 +117,11 @@ def stoop_qpos(model: mujoco.MjModel, flexion_deg: float) -> np.ndarray:
 
 def test_l5s1_site_is_the_abdomen_anchor_and_flexion_is_about_torso_y(model):
     data = quasi_static(model, stoop_qpos(model, 30.0), 0.0)
-    site = model.site(H.L5S1_SITE).id
+    site = model.site(T.L5S1_SITE).id
     for axis in "xyz":
         np.testing.assert_allclose(data.xanchor[model.joint(f"abdomen_{axis}").id], data.site_xpos[site], atol=1e-12)
     np.testing.assert_array_equal(model.jnt_axis[model.joint("abdomen_y").id], [0.0, 1.0, 0.0])
-    assert FLEXION_AXIS == 1 and H.FLEXION_SIGN["abdomen_y"] == +1
+    assert FLEXION_AXIS == 1 and T.FLEXION_SIGN["abdomen_y"] == +1
     # positive abdomen_y (flexion) tips the torso's long axis forward (+x)
     torso_z = data.xmat[model.body(TORSO_BODY).id].reshape(3, 3)[:, 2]
     assert torso_z[0] > 0.2
@@ -126,9 +131,9 @@ def test_wrench_matches_mujoco_force_torque_sensors(subject):
     """The shifted, rotated cfrc_int equals (minus) MuJoCo's own force/torque sensors on l5s1."""
     spec = H.build_humanoid(subject)
     for name, kind in (("l5s1_force", mujoco.mjtSensor.mjSENS_FORCE), ("l5s1_torque", mujoco.mjtSensor.mjSENS_TORQUE)):
-        spec.add_sensor(name=name, type=kind, objtype=mujoco.mjtObj.mjOBJ_SITE, objname=H.L5S1_SITE)
+        spec.add_sensor(name=name, type=kind, objtype=mujoco.mjtObj.mjOBJ_SITE, objname=T.L5S1_SITE)
     model = spec.compile()
-    data = settle(model, stoop_targets(25.0), payload_kg=8.0, qpos=H.stand_qpos(model), steps=30)
+    data = settle(model, stoop_targets(25.0), payload_kg=8.0, qpos=ST.stand_qpos(model), steps=30)
     mujoco.mj_forward(model, data)  # sensors and wrench of one consistent state
     force, torque = lumbar_wrench(model, data)
     np.testing.assert_allclose(force, -data.sensor("l5s1_force").data, atol=1e-6)
@@ -138,13 +143,13 @@ def test_wrench_matches_mujoco_force_torque_sensors(subject):
 def test_standing_compression_is_the_upper_body_weight(model):
     """Standing still (ASE gains, zero targets, 1 s): the axial force is the upper-body weight and
     the moment is that weight's lean moment about L5/S1; the compression adds moment / 0.05 m."""
-    data = settle(model, np.zeros(model.nu), qpos=H.stand_qpos(model))
+    data = settle(model, np.zeros(model.nu), qpos=ST.stand_qpos(model))
     force, torque = lumbar_wrench(model, data)
     weight = upper_body_weight(model)
     assert -force[2] == pytest.approx(weight, rel=0.05)
     assert np.linalg.norm(force) == pytest.approx(weight, rel=0.05)
     # static lean moment of the upper body's weight about L5/S1 (torso frame)
-    site = model.site(H.L5S1_SITE).id
+    site = model.site(T.L5S1_SITE).id
     lever = data.subtree_com[model.body(TORSO_BODY).id] - data.site_xpos[site]
     static = data.site_xmat[site].reshape(3, 3).T @ np.cross(lever, [0.0, 0.0, -weight])
     np.testing.assert_allclose(torque, static, atol=0.05 * np.abs(static).max() + 0.2)
@@ -159,11 +164,11 @@ def balanced_trunk_qpos(model: mujoco.MjModel) -> np.ndarray:
     vertically over L5/S1: the neutral upright posture of the lumbar-load literature, in which the
     disc carries the upper-body weight and no flexion moment."""
     data = mujoco.MjData(model)
-    torso, site = model.body(TORSO_BODY).id, model.site(H.L5S1_SITE).id
+    torso, site = model.body(TORSO_BODY).id, model.site(T.L5S1_SITE).id
 
     def offset(angle: float) -> float:
-        data.qpos[:] = H.stand_qpos(model)
-        data.qpos[7 + hinge_index("abdomen_y")] = angle
+        data.qpos[:] = ST.stand_qpos(model)
+        data.qpos[T.FREE_JOINT_NQ + hinge_index("abdomen_y")] = angle
         mujoco.mj_kinematics(model, data)
         mujoco.mj_comPos(model, data)
         return float(data.subtree_com[torso, 0] - data.site_xpos[site, 0])
@@ -173,21 +178,21 @@ def balanced_trunk_qpos(model: mujoco.MjModel) -> np.ndarray:
     for _ in range(50):
         mid = (low + high) / 2
         low, high = (mid, high) if offset(mid) * offset(low) > 0 else (low, mid)
-    qpos = H.stand_qpos(model)
-    qpos[7 + hinge_index("abdomen_y")] = (low + high) / 2
+    qpos = ST.stand_qpos(model)
+    qpos[T.FREE_JOINT_NQ + hinge_index("abdomen_y")] = (low + high) / 2
     return qpos
 
 
 def test_balanced_upright_compression_is_the_upper_body_weight(model):
     """Standing 1 s with the upper body's COM over L5/S1: compression = upper-body weight within 5 %."""
     qpos = balanced_trunk_qpos(model)
-    data = settle(model, qpos[7:], qpos=qpos)
+    data = settle(model, qpos[T.HINGE_QPOS], qpos=qpos)
     assert mean_compression(model, data) == pytest.approx(upper_body_weight(model), rel=0.05)
 
 
 def test_payload_on_the_hands_enters_the_wrench(model):
     """xfrc_applied on the hands is part of the dynamics: upright, 10 kg adds its weight to the axial force."""
-    qpos = H.stand_qpos(model)
+    qpos = ST.stand_qpos(model)
     unloaded = lumbar_wrench(model, quasi_static(model, qpos, 0.0))[0]
     loaded = lumbar_wrench(model, quasi_static(model, qpos, 10.0))[0]
     assert loaded[2] - unloaded[2] == pytest.approx(-10.0 * G, rel=1e-6)
@@ -196,7 +201,7 @@ def test_payload_on_the_hands_enters_the_wrench(model):
 
 
 def test_flexed_trunk_with_payload_raises_compression(model, mounted):
-    standing = mean_compression(model, settle(model, np.zeros(model.nu), qpos=H.stand_qpos(model)))
+    standing = mean_compression(model, settle(model, np.zeros(model.nu), qpos=ST.stand_qpos(model)))
     flexed = settle(mounted, stoop_targets(40.0), payload_kg=10.0)
     assert math.degrees(flexed.qpos[hinge_index("abdomen_y")]) == pytest.approx(40.0, abs=5.0)
     loaded = mean_compression(mounted, flexed)
@@ -210,7 +215,7 @@ def test_compression_grows_with_payload_at_fixed_posture(model):
     qpos = stoop_qpos(model, 40.0)
     compressions = [LumbarWrench(model)(quasi_static(model, qpos, p)).compression_n for p in (0, 5, 10, 20, 40)]
     assert np.all(np.diff(compressions) > 0), compressions
-    assert compressions[2] > 2.0 * LumbarWrench(model)(quasi_static(model, H.stand_qpos(model), 0.0)).compression_n
+    assert compressions[2] > 2.0 * LumbarWrench(model)(quasi_static(model, ST.stand_qpos(model), 0.0)).compression_n
 
 
 # ================================================================================ support polygon
@@ -220,7 +225,7 @@ def test_hull_matches_scipy_on_random_points():
     rng = np.random.default_rng(0)
     for n in (3, 4, 8, 16, 40):
         points = rng.normal(size=(n, 2))
-        polygon = S.support_polygon([tuple(p) for p in points.tolist()], buffer_m=0.0)
+        polygon = SP.support_polygon([tuple(p) for p in points.tolist()], buffer_m=0.0)
         hull = ConvexHull(points)
         assert polygon.area_m2 == pytest.approx(hull.volume, rel=1e-9)
         assert sorted(polygon.vertices) == sorted(map(tuple, points[hull.vertices].tolist()))
@@ -242,28 +247,28 @@ def _reference_margin(vertices: np.ndarray, hull: ConvexHull, p: np.ndarray) -> 
 @settings(max_examples=60, deadline=None)
 @given(st.lists(st.tuples(st.floats(-1, 1), st.floats(-1, 1)), min_size=1, max_size=12))
 def test_polygon_is_convex_ccw_and_contains_its_points(points):
-    polygon = S.support_polygon(points, buffer_m=0.01)
+    polygon = SP.support_polygon(points, buffer_m=0.01)
     assert polygon.area_m2 > 0
-    assert S.polygon_area(polygon.vertices) == pytest.approx(polygon.area_m2)
+    assert SP.polygon_area(polygon.vertices) == pytest.approx(polygon.area_m2)
     for x, y in points:
         assert polygon.margin(x, y) >= -1e-9
 
 
 def test_degenerate_supports_get_a_buffer():
     b = 0.01
-    single = S.support_polygon([(0.3, 0.2)], buffer_m=b)
+    single = SP.support_polygon([(0.3, 0.2)], buffer_m=b)
     assert single.area_m2 == pytest.approx((2 * b) ** 2)
     assert single.margin(0.3, 0.2) == pytest.approx(b)
-    pair = S.support_polygon([(0.0, 0.0), (0.2, 0.0)], buffer_m=b)
+    pair = SP.support_polygon([(0.0, 0.0), (0.2, 0.0)], buffer_m=b)
     assert pair.area_m2 == pytest.approx((0.2 + 2 * b) * 2 * b)
-    collinear = S.support_polygon([(0.0, 0.0), (0.1, 0.1), (0.2, 0.2)], buffer_m=b)
+    collinear = SP.support_polygon([(0.0, 0.0), (0.1, 0.1), (0.2, 0.2)], buffer_m=b)
     assert collinear.area_m2 > 0 and collinear.margin(0.1, 0.1) > 0
-    assert S.support_polygon([], buffer_m=b) is None
+    assert SP.support_polygon([], buffer_m=b) is None
     assert pair.margin(0.1, 0.5) == pytest.approx(-(0.5 - b))
 
 
 def test_support_cache_reuses_only_unmoved_points():
-    cache = S.SupportCache(buffer_m=0.01, tolerance_m=1e-4)
+    cache = SP.SupportCache(buffer_m=0.01, tolerance_m=1e-4)
     square = [(0.0, 0.0), (0.1, 0.0), (0.1, 0.1), (0.0, 0.1)]
     first = cache.polygon(square)
     assert cache.polygon([(x + 5e-5, y) for x, y in square]) is first
@@ -304,7 +309,7 @@ def grounded(model: mujoco.MjModel, qpos: np.ndarray, depth_m: float = 1e-3) -> 
     data = mujoco.MjData(model)
     data.qpos[:] = qpos
     mujoco.mj_kinematics(model, data)
-    lowest = min(H._geom_z_extent(model, data, model.geom(name).id)[0] for name in H.SOLE_GEOMS)
+    lowest = min(ST.geom_z_extent(model, data, model.geom(name).id)[0] for name in T.SOLE_GEOMS)
     shifted = qpos.copy()
     shifted[2] -= lowest + depth_m
     return shifted
@@ -312,19 +317,19 @@ def grounded(model: mujoco.MjModel, qpos: np.ndarray, depth_m: float = 1e-3) -> 
 
 def leaning_qpos(model: mujoco.MjModel, lean_deg: float) -> np.ndarray:
     """The whole straight body pitched forward about the ankles, soles flat on the floor."""
-    qpos = H.stand_qpos(model)
+    qpos = ST.stand_qpos(model)
     half = math.radians(lean_deg) / 2
-    qpos[3:7] = (math.cos(half), 0.0, math.sin(half), 0.0)  # about +y: the head goes forward
+    qpos[T.ROOT_QUAT] = (math.cos(half), 0.0, math.sin(half), 0.0)  # about +y: the head goes forward
     for side in ("right", "left"):
-        qpos[7 + hinge_index(f"{side}_ankle_y")] = -math.radians(lean_deg)  # dorsiflexion keeps the sole flat
+        qpos[T.FREE_JOINT_NQ + hinge_index(f"{side}_ankle_y")] = -math.radians(lean_deg)  # dorsiflexion keeps the sole flat
     return grounded(model, qpos)
 
 
 def lying_qpos(model: mujoco.MjModel, height_m: float) -> np.ndarray:
     """The body face down, horizontal, its pelvis at ``height_m``."""
-    qpos = H.stand_qpos(model)
+    qpos = ST.stand_qpos(model)
     qpos[2] = height_m
-    qpos[3:7] = (math.cos(math.pi / 4), 0.0, math.sin(math.pi / 4), 0.0)
+    qpos[T.ROOT_QUAT] = (math.cos(math.pi / 4), 0.0, math.sin(math.pi / 4), 0.0)
     return qpos
 
 
@@ -340,12 +345,12 @@ def check_at(monitor: S.SafetyMonitor, data: mujoco.MjData, *times_s: float) -> 
 
 def test_quiet_standing_is_safe_for_3_s(model, monitor):
     data = mujoco.MjData(model)
-    data.qpos[:] = H.stand_qpos(model)
+    data.qpos[:] = ST.stand_qpos(model)
     mujoco.mj_forward(model, data)
     monitor.reset(data)
     margins = []
     for step in range(90):  # 3 s of 30 Hz control steps
-        for _ in range(H.CONTROL_SUBSTEPS):
+        for _ in range(CONTROL_SUBSTEPS):
             mujoco.mj_step(model, data)
         assert monitor.check(data, (step + 1) / 30) is None
         margins.append(monitor.reading.com_margin_m)
@@ -357,8 +362,8 @@ def test_quiet_standing_is_safe_for_3_s(model, monitor):
 
 
 def test_joint_beyond_its_range(model, monitor):
-    qpos = grounded(model, H.stand_qpos(model))
-    knee = 7 + hinge_index("right_knee")
+    qpos = grounded(model, ST.stand_qpos(model))
+    knee = T.FREE_JOINT_NQ + hinge_index("right_knee")
     qpos[knee] = model.jnt_range[model.joint("right_knee").id, 0] - 0.04  # within the tolerance
     assert check_at(monitor, posed(model, qpos), 0.0) == [None]
     qpos[knee] = model.jnt_range[model.joint("right_knee").id, 0] - 0.1
@@ -386,12 +391,12 @@ def squat_qpos(model: mujoco.MjModel, pelvis_pitch_deg: float = 5.0, shank_pitch
     the trunk pitched forward by ``pelvis_pitch_deg`` (by default nearly upright, which puts the
     COM behind the heels: a squat that a body can hold needs the trunk and shanks forward)."""
     thigh_pitch, shank_pitch, pelvis_pitch = math.radians(-110), math.radians(shank_pitch_deg), math.radians(pelvis_pitch_deg)
-    qpos = H.stand_qpos(model)
-    qpos[3:7] = (math.cos(pelvis_pitch / 2), 0.0, math.sin(pelvis_pitch / 2), 0.0)
+    qpos = ST.stand_qpos(model)
+    qpos[T.ROOT_QUAT] = (math.cos(pelvis_pitch / 2), 0.0, math.sin(pelvis_pitch / 2), 0.0)
     for side in ("right", "left"):
-        qpos[7 + hinge_index(f"{side}_hip_y")] = thigh_pitch - pelvis_pitch
-        qpos[7 + hinge_index(f"{side}_knee")] = shank_pitch - thigh_pitch
-        qpos[7 + hinge_index(f"{side}_ankle_y")] = -shank_pitch
+        qpos[T.FREE_JOINT_NQ + hinge_index(f"{side}_hip_y")] = thigh_pitch - pelvis_pitch
+        qpos[T.FREE_JOINT_NQ + hinge_index(f"{side}_knee")] = shank_pitch - thigh_pitch
+        qpos[T.FREE_JOINT_NQ + hinge_index(f"{side}_ankle_y")] = -shank_pitch
     return grounded(model, qpos)
 
 
@@ -412,7 +417,7 @@ def test_lying_on_the_floor_is_a_non_foot_contact(model):
 
 def test_com_outside_the_feet_for_longer_than_the_grace(model, monitor):
     lean = posed(model, leaning_qpos(model, 15.0))
-    upright = posed(model, grounded(model, H.stand_qpos(model)))
+    upright = posed(model, grounded(model, ST.stand_qpos(model)))
     assert check_at(monitor, lean, 0.0, 0.4, 0.6) == [None, None, S.COM_OUTSIDE_SUPPORT]
     assert monitor.reading.com_margin_m < -0.05 and monitor.reading.feet_in_contact == (True, True)
     # back inside resets the grace timer
@@ -437,17 +442,17 @@ def test_dynamic_phases_interrupt_the_com_grace(model, monitor):
 def test_static_support_frames_of_a_kinematic_reference(model):
     """Standing and a squat with trunk and shanks forward are statically supported; an upright-trunk
     squat (COM behind the heels), a 15 deg lean about the ankles and a body in the air are not."""
-    standing = grounded(model, H.stand_qpos(model), depth_m=0.0)
+    standing = grounded(model, ST.stand_qpos(model), depth_m=0.0)
     lifted = standing.copy()
     lifted[2] += 0.2
     frames = np.stack([standing, grounded(model, squat_qpos(model, 40.0, 35.0), depth_m=0.0),
                        grounded(model, squat_qpos(model), depth_m=0.0),
                        grounded(model, leaning_qpos(model, 15.0), depth_m=0.0), lifted])
-    assert S.static_support_frames(model, frames).tolist() == [True, True, False, False, False]
+    assert C.static_support_frames(model, frames).tolist() == [True, True, False, False, False]
 
 
 def test_both_feet_off_the_floor(model, monitor):
-    lifted = H.stand_qpos(model)
+    lifted = ST.stand_qpos(model)
     lifted[2] += 0.2
     data = posed(model, lifted)
     assert check_at(monitor, data, 0.0, 0.5, 0.6) == [None, None, S.SUPPORT_LOST]
@@ -455,9 +460,9 @@ def test_both_feet_off_the_floor(model, monitor):
 
 
 def test_one_foot_keeps_support(model, monitor):
-    qpos = grounded(model, H.stand_qpos(model))
-    qpos[7 + hinge_index("left_hip_y")] = -0.5  # left leg swung forward, off the floor
-    qpos[7 + hinge_index("left_knee")] = 0.8
+    qpos = grounded(model, ST.stand_qpos(model))
+    qpos[T.FREE_JOINT_NQ + hinge_index("left_hip_y")] = -0.5  # left leg swung forward, off the floor
+    qpos[T.FREE_JOINT_NQ + hinge_index("left_knee")] = 0.8
     data = posed(model, qpos)
     assert check_at(monitor, data, 0.0, 0.6)[1] in (None, S.COM_OUTSIDE_SUPPORT)
     assert monitor.reading.feet_in_contact == (True, False)
@@ -465,17 +470,17 @@ def test_one_foot_keeps_support(model, monitor):
 
 
 def test_non_finite_state_and_warnings_are_divergence(model, monitor):
-    data = posed(model, H.stand_qpos(model))
+    data = posed(model, ST.stand_qpos(model))
     monitor.reset(data)
     data.qpos[10] = np.nan
     mujoco.mj_forward(model, data)
     assert monitor.check(data, 0.0) == S.PHYSICS_DIVERGENCE
     assert monitor.reading is S.DIVERGED_READING
-    data = posed(model, H.stand_qpos(model))
+    data = posed(model, ST.stand_qpos(model))
     monitor.reset(data)
     data.qvel[0] = np.inf
     assert monitor.check(data, 0.0) == S.PHYSICS_DIVERGENCE
-    data = posed(model, grounded(model, H.stand_qpos(model)))
+    data = posed(model, grounded(model, ST.stand_qpos(model)))
     monitor.reset(data)
     assert monitor.check(data, 0.0) is None
     data.warning[mujoco.mjtWarning.mjWARN_BADQACC].number += 1
@@ -487,8 +492,11 @@ def test_non_finite_state_and_warnings_are_divergence(model, monitor):
 def test_support_polygon_is_the_footprint_of_soles_in_contact():
     """The support area is the hull of the contacting soles' bottom rectangles, not of raw
     contact points (which collapse to an edge when a loaded sole tilts slightly)."""
-    from ergorl.sim.humanoid import SOLE_GEOMS, build_humanoid, stand_qpos
-    from ergorl.sim.safety import SoleFootprints, support_polygon
+    from ergorl.sim.contacts import SoleFootprints
+    from ergorl.sim.humanoid import build_humanoid
+    from ergorl.sim.standing import stand_qpos
+    from ergorl.sim.support import support_polygon
+    from ergorl.sim.tables import SOLE_GEOMS
 
     model = build_humanoid(None).compile()
     data = mujoco.MjData(model)

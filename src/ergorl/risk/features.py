@@ -40,7 +40,7 @@ import numpy as np
 from ergorl.rates import CONTROL_DT_S
 from ergorl.risk import reba
 from ergorl.risk.posture import CUE_INDEX, CUE_NAMES, posture_cues
-from ergorl.sim.humanoid import JOINT_NAMES
+from ergorl.sim.tables import JOINT_NAMES
 
 SCENE_KINDS: tuple[str, ...] = ("corridor_corner", "low_clearance", "target_region")
 SUBJECT_FIELDS: tuple[str, ...] = ("stature_m", "mass_kg", "bmi", "strength_index", "rom_trunk_flexion_deg",

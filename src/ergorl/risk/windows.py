@@ -47,13 +47,15 @@ from ergorl.risk.features import (
     CONTROL_DT_S, FEATURE_BLOCKS, FEATURE_NAMES, EpisodeContext, FrameBlock, to_unit, window_features,
 )
 from ergorl.risk.posture import BodyIndex, read_state
+from ergorl.sim.contacts import reference_static_support
 from ergorl.sim.executor import Executor
-from ergorl.sim.safety import PHYSICS_DIVERGENCE, SafetyLimits, reference_static_support
+from ergorl.sim.safety import PHYSICS_DIVERGENCE, SafetyLimits
 from ergorl.sim.scenes import SceneSettings, sample_scene
+from ergorl.sim.seeding import episode_seed
+from ergorl.sim.tables import HINGE_QPOS, HINGE_QVEL
 
 log = logging.getLogger(__name__)
 
-HINGE_QPOS, HINGE_QVEL = 7, 6
 NEVER = 1e12  # a threshold no episode reaches (SafetyLimits takes finite numbers only)
 
 
@@ -129,8 +131,8 @@ def rollout_frames(executor: Executor, reference: Mapping[str, np.ndarray], star
             break
         reading = executor.monitor.reading
         xpos, xmat = read_state(data, index)
-        rows["joint_angles"].append(data.qpos[HINGE_QPOS:].copy())
-        rows["joint_velocities"].append(data.qvel[HINGE_QVEL:].copy())
+        rows["joint_angles"].append(data.qpos[HINGE_QPOS].copy())
+        rows["joint_velocities"].append(data.qvel[HINGE_QVEL].copy())
         rows["xpos"].append(xpos)
         rows["xmat"].append(xmat)
         rows["feet_on_floor"].append(np.array(reading.feet_in_contact, dtype=bool))
@@ -151,7 +153,7 @@ def _clip_windows(args: tuple) -> tuple[list[dict], list[str]]:
     """The windows of one clip, and the termination reasons of its episodes too short for a window."""
     row, subject, model_xml, settings, scene_settings, limits, seed = args
     reference = dict(np.load(row["path"]))
-    rng = np.random.default_rng(_episode_seed(seed, row["clip_id"]))
+    rng = np.random.default_rng(episode_seed(seed, row["clip_id"], 7))
     scene = sample_scene(row["category"], reference["qpos"], reference["key_positions"], rng, scene_settings)
     executor = Executor(model_xml, scene=scene, limits=collection_limits(limits), record=False)
     index = BodyIndex.of(executor.model)
@@ -164,7 +166,7 @@ def _clip_windows(args: tuple) -> tuple[list[dict], list[str]]:
         payload_kg = float(rng.uniform(*scene_settings.payload_kg))
         frames = np.minimum(np.arange(start + 1, start + steps + 1), n_ref - 1)
         residual = smooth_residuals(rng, steps, nu, settings.residual_scale_rad, settings.residual_knot_s)
-        targets = reference["qpos"][frames, HINGE_QPOS:] + residual
+        targets = reference["qpos"][frames, HINGE_QPOS] + residual
         block, reason = rollout_frames(executor, reference, start, targets, static, index, payload_kg)
         context = EpisodeContext(payload_kg, scene.kind, subject)
         safety_end = reason is not None and reason != PHYSICS_DIVERGENCE

@@ -1,7 +1,7 @@
 """L5/S1 load from the physics engine: the top-down wrench through the humanoid's abdomen joint.
 
 The humanoid's pelvis is the root and the torso is the child of the 3-DoF abdomen joint, whose
-anchor carries the site ``l5s1`` (:mod:`ergorl.sim.humanoid`). Everything above that joint (the
+anchor carries the site ``l5s1`` (:mod:`ergorl.sim.tables`). Everything above that joint (the
 torso subtree: torso, head, arms, hands) is one free body whose net wrench through the joint
 follows from Newton-Euler over the subtree, gravity, the payload (``xfrc_applied`` on the hands)
 and any contact of the upper body: MuJoCo's ``cfrc_int`` of the torso after
@@ -30,7 +30,7 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from ergorl.sim.humanoid import FLEXION_SIGN, L5S1_SITE
+from ergorl.sim.tables import FLEXION_SIGN, L5S1_SITE
 
 TORSO_BODY = "torso"
 FLEXION_JOINT = "abdomen_y"

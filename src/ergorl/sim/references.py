@@ -1,4 +1,8 @@
-"""Rules ``humanoids`` and ``retarget``: per-subject MJCF bodies and per-clip reference motions."""
+"""Rules ``humanoids`` and ``retarget``: per-subject MJCF bodies and per-clip reference motions.
+
+:func:`write_humanoids` (rule ``humanoids``) lives with the body builder in
+:mod:`ergorl.sim.humanoid` and is importable from here too.
+"""
 
 from __future__ import annotations
 
@@ -12,29 +16,17 @@ import pandas as pd
 from tqdm import tqdm
 
 from ergorl.data.clips import load_clip
-from ergorl.sim.gains import DEFAULT_DAMPING, DEFAULT_GAIN_SET, DEFAULT_STIFFNESS
-from ergorl.sim.humanoid import KEY_SITES, write_humanoid_xml
 from ergorl.rates import CONTROL_FPS
+from ergorl.sim.contacts import static_support_frames
+from ergorl.sim.humanoid import write_humanoids
 from ergorl.sim.retarget import KEYPOINTS, hinge_ranges, ik_model, solve_clip
-from ergorl.sim.safety import static_support_frames
+from ergorl.sim.tables import HINGE_QPOS, KEY_SITES
+
+__all__ = ["SKIPPED_COLUMNS", "phase_indices", "retarget_clips", "write_humanoids"]
 
 log = logging.getLogger(__name__)
 
 SKIPPED_COLUMNS = ["clip_id", "reason"]
-
-
-def write_humanoids(subjects: pd.DataFrame, out_dir: str | Path, gains: str = DEFAULT_GAIN_SET,
-                    stiffness: float = DEFAULT_STIFFNESS, damping: float = DEFAULT_DAMPING) -> pd.DataFrame:
-    """One ``<subject_id>.xml`` per subject row; returns an index with mass, nq, nu."""
-    out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
-    rows = []
-    for row in subjects.to_dict("records"):
-        path = write_humanoid_xml(row, out_dir / f"{row['subject_id']}.xml", gains, stiffness, damping)
-        model = mujoco.MjModel.from_xml_path(str(path))
-        rows.append({"subject_id": row["subject_id"], "path": str(path), "mass_kg": float(model.body_subtreemass[1]),
-                     "nq": model.nq, "nu": model.nu})
-    return pd.DataFrame(rows)
 
 
 def phase_indices(labels: np.ndarray) -> np.ndarray:
@@ -49,7 +41,8 @@ def _retarget_one(args: tuple[dict, str, float, str]) -> dict:
     clip = load_clip(row["path"])
     result = solve_clip(model, clip.joints)
     lo, hi = hinge_ranges(model)
-    violations = int(np.sum((result.qpos[:, 7:] < lo) | (result.qpos[:, 7:] > hi)))
+    hinges = result.qpos[:, HINGE_QPOS]
+    violations = int(np.sum((hinges < lo) | (hinges > hi)))
     errors = result.errors_m
     static = static_support_frames(mujoco.MjModel.from_xml_path(model_xml), result.qpos)
     np.savez(out_path, qpos=result.qpos, qvel=result.qvel, key_positions=result.key_positions, static_support=static,
@@ -62,7 +55,7 @@ def _retarget_one(args: tuple[dict, str, float, str]) -> dict:
         "ik_err_p95_cm": float(np.percentile(errors, 95) * 100), "limit_violations": violations,
         "limit_clipped": result.limit_clipped, "heading_deg": float(np.degrees(result.heading_rad)),
         "floor_shift_m": result.floor_shift_m, "static_support_frac": float(static.mean()),
-        "max_joint_step_rad": float(np.abs(np.diff(result.qpos[:, 7:], axis=0)).max()),
+        "max_joint_step_rad": float(np.abs(np.diff(hinges, axis=0)).max()),
         "path": str(out_path),
     }
 

@@ -9,6 +9,8 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
+from ergorl.sim.arena import FLOOR_GEOM
+
 FLOOR_RGBA = (0.85, 0.85, 0.82, 1.0)
 BODY_RGBA = (0.35, 0.55, 0.85, 1.0)
 HEADLIGHT_AMBIENT = (0.45, 0.45, 0.45)
@@ -23,7 +25,7 @@ def render_states(model: mujoco.MjModel, states: list[np.ndarray], width: int = 
     model.vis.headlight.ambient[:] = HEADLIGHT_AMBIENT
     model.vis.headlight.diffuse[:] = HEADLIGHT_DIFFUSE
     model.geom_rgba[:] = BODY_RGBA
-    floor = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, "floor")
+    floor = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, FLOOR_GEOM)
     if floor >= 0:
         model.geom_rgba[floor] = FLOOR_RGBA
     data = mujoco.MjData(model)

@@ -15,7 +15,7 @@ Per clip (30 Hz SMPL joints, z-up metres):
 4. **Joint limits** are enforced exactly (clipped to range) and violations counted (must be 0).
 
 The humanoid's segment lengths are the subject's SMPL joint-centre lengths
-(:mod:`ergorl.sim.humanoid`), so no global rescaling of the targets is needed; the IK error is
+(:mod:`ergorl.sim.subject`), so no global rescaling of the targets is needed; the IK error is
 the residual distance between matched joint centres.
 """
 
@@ -28,10 +28,14 @@ from pathlib import Path
 import mink
 import mujoco
 import numpy as np
+from scipy.spatial.transform import Rotation
 
 from ergorl.rates import CONTROL_DT_S, CONTROL_FPS
 from ergorl.smpl.skeleton import JOINT_INDEX as J
-from ergorl.sim.humanoid import JOINT_NAMES, KEY_SITES, SOLE_GEOMS, stand_qpos
+from ergorl.sim.standing import stand_qpos
+from ergorl.sim.tables import (
+    FREE_JOINT_NV, HINGE_QPOS, JOINT_NAMES, KEY_SITES, ROOT_QVEL, ROOT_XY, ROOT_Z, SOLE_GEOMS, box_corners,
+)
 
 log = logging.getLogger(__name__)
 
@@ -92,8 +96,7 @@ def normalise_root(joints: np.ndarray) -> tuple[np.ndarray, float]:
     left = joints[0, J["left_hip"]] - joints[0, J["right_hip"]]
     forward = np.cross(left, [0.0, 0.0, 1.0])
     heading = float(np.arctan2(forward[1], forward[0]))
-    c, s = np.cos(-heading), np.sin(-heading)
-    rot = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+    rot = Rotation.from_euler("z", -heading).as_matrix()
     origin = _centre(joints, "hip")[0] * np.array([1.0, 1.0, 0.0])
     return (joints - origin) @ rot.T, heading
 
@@ -139,11 +142,11 @@ def ik_model(model_xml: str | Path, foot_m: float) -> mujoco.MjModel:
 def posture_costs(model: mujoco.MjModel) -> np.ndarray:
     """Per-DoF cost of the posture task (zero on the free root)."""
     cost = np.full(model.nv, POSTURE_COST)
-    cost[:6] = 0.0
+    cost[ROOT_QVEL] = 0.0
     for i, name in enumerate(JOINT_NAMES):
         for suffix, value in STIFF_POSTURE_COST.items():
             if name.endswith(suffix):
-                cost[6 + i] = value
+                cost[FREE_JOINT_NV + i] = value
     return cost
 
 
@@ -160,7 +163,7 @@ def solve_clip(model: mujoco.MjModel, joints: np.ndarray) -> RetargetResult:
     positions, rotations = smpl_targets(joints)
     config = mink.Configuration(model)
     q0 = stand_qpos(model)
-    q0[:3] = [positions[0, 0, 0], positions[0, 0, 1], q0[2]]
+    q0[ROOT_XY] = positions[0, 0, :2]  # over the first hip centre, at the standing height
     config.update(q0)
     position_tasks = [mink.FrameTask(f"ik_{name}", "site", position_cost=cost, orientation_cost=0.0)
                       for name, (_, cost) in TARGETS.items()]
@@ -187,9 +190,9 @@ def solve_clip(model: mujoco.MjModel, joints: np.ndarray) -> RetargetResult:
 
 def _finish(model: mujoco.MjModel, qpos: np.ndarray, targets: np.ndarray, heading: float) -> RetargetResult:
     lo, hi = hinge_ranges(model)
-    hinges = qpos[:, 7:]
+    hinges = qpos[:, HINGE_QPOS]
     clipped = int(np.sum((hinges < lo - 1e-9) | (hinges > hi + 1e-9)))
-    qpos[:, 7:] = np.clip(hinges, lo, hi)
+    qpos[:, HINGE_QPOS] = np.clip(hinges, lo, hi)
     data = mujoco.MjData(model)
     soles = [model.geom(g).id for g in SOLE_GEOMS]
     lowest = np.inf
@@ -199,7 +202,7 @@ def _finish(model: mujoco.MjModel, qpos: np.ndarray, targets: np.ndarray, headin
         for g in soles:
             lowest = min(lowest, _geom_bottom(model, data, g))
     shift = -float(lowest)
-    qpos[:, 2] += shift
+    qpos[:, ROOT_Z] += shift
     targets = targets + np.array([0.0, 0.0, shift])
     site_ids = [model.site(f"ik_{name}").id for name in KEYPOINTS]
     key_ids = [model.site(name).id for name in KEY_SITES]
@@ -217,8 +220,7 @@ def _finish(model: mujoco.MjModel, qpos: np.ndarray, targets: np.ndarray, headin
 
 def _geom_bottom(model: mujoco.MjModel, data: mujoco.MjData, geom: int) -> float:
     """Lowest world z of a box geom."""
-    half = model.geom_size[geom]
-    corners = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)]) * half
+    corners = box_corners(model.geom_size[geom])
     world = data.geom_xpos[geom] + corners @ data.geom_xmat[geom].reshape(3, 3).T
     return float(world[:, 2].min())
 

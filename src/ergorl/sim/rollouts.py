@@ -12,7 +12,6 @@ from __future__ import annotations
 import json
 import logging
 import math
-import zlib
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import asdict
 from pathlib import Path
@@ -24,17 +23,13 @@ from tqdm import tqdm
 from ergorl.sim.executor import Executor
 from ergorl.sim.safety import SafetyLimits
 from ergorl.sim.scenes import SceneSettings, sample_scene, task_metrics
+from ergorl.sim.seeding import episode_seed
 
 log = logging.getLogger(__name__)
 
 EPISODE_ARRAYS = ("targets", "actuator_force", "joint_angles", "foot_normal_force", "foot_slip", "com",
                   "com_margin", "lumbar_force", "lumbar_torque", "l5s1_compression", "key_positions",
                   "pelvis_position")
-
-
-def episode_seed(seed: int, clip_id: str, scene_index: int) -> np.random.SeedSequence:
-    """Seed of one episode: independent of the order in which clips are processed."""
-    return np.random.SeedSequence([seed, zlib.crc32(clip_id.encode()), scene_index])
 
 
 def _clip_episodes(args: tuple) -> list[dict]:

@@ -25,6 +25,9 @@ from typing import Any
 
 import mujoco
 import numpy as np
+from scipy.spatial.transform import Rotation
+
+from ergorl.sim.tables import HAND_BODIES, KEY_SITE_INDEX, ROOT_QUAT, ROOT_XY
 
 WALL_HEIGHT_M = 2.2
 WALL_THICKNESS_M = 0.05
@@ -33,8 +36,6 @@ HEAD_RADIUS_M = 0.10  # clearance the head needs above the head site
 TRAVEL_THRESHOLD_M = 1.0  # root travel that makes a clip locomotion
 TURN_THRESHOLD_DEG = 30.0
 CORRIDOR_CLEARANCE_M = 0.08  # free space between the demonstration's key bodies and a wall
-HAND_SITES = ("right_hand", "left_hand")
-KEY_SITE_INDEX = {"right_hand": 0, "left_hand": 1, "right_foot": 2, "left_foot": 3, "head": 4}
 
 
 @dataclass(frozen=True)
@@ -76,7 +77,7 @@ class Scene:
                 world.add_geom(name=name, type=mujoco.mjtGeom.mjGEOM_BOX,
                                size=[half_length, WALL_THICKNESS_M, WALL_HEIGHT_M / 2],
                                pos=[centre[0], centre[1], WALL_HEIGHT_M / 2],
-                               quat=[np.cos(yaw / 2), 0.0, 0.0, np.sin(yaw / 2)], rgba=[0.6, 0.6, 0.65, 0.4])
+                               quat=Rotation.from_euler("z", yaw).as_quat(scalar_first=True), rgba=[0.6, 0.6, 0.65, 0.4])
                 names.append(name)
         if self.kind == "low_clearance":
             x0, x1 = self.params["passage_start_x"], self.params["passage_end_x"]
@@ -101,14 +102,14 @@ class Scene:
 
 def root_yaw(qpos: np.ndarray) -> np.ndarray:
     """Unwrapped heading (rad) of the pelvis: yaw of its forward (x) axis, from the free-joint quaternion."""
-    w, x, y, z = qpos[:, 3:7].T
+    w, x, y, z = qpos[:, ROOT_QUAT].T
     forward_x, forward_y = 1 - 2 * (y * y + z * z), 2 * (x * y + w * z)
     return np.unwrap(np.arctan2(forward_y, forward_x))
 
 
 def classify(qpos: np.ndarray) -> tuple[str, float]:
     """Scene kind for a reference (root travel and heading change), and the turn in degrees."""
-    root_xy = qpos[:, :2]
+    root_xy = qpos[:, ROOT_XY]
     if float(np.linalg.norm(root_xy[-1] - root_xy[0])) < TRAVEL_THRESHOLD_M:
         return "target_region", 0.0
     yaw = root_yaw(qpos)
@@ -129,7 +130,7 @@ def corridor_legs(start: np.ndarray, yaw_start: float, end: np.ndarray, yaw_end:
 
 
 def _working_hand_target(category: str, key_positions: np.ndarray, root_xy: np.ndarray) -> np.ndarray:
-    hands = key_positions[:, [KEY_SITE_INDEX[h] for h in HAND_SITES]]  # (T, 2, 3)
+    hands = key_positions[:, [KEY_SITE_INDEX[h] for h in HAND_BODIES]]  # (T, 2, 3)
     if category == "overhead":
         score = hands[..., 2]
     elif category == "reach":
@@ -143,7 +144,7 @@ def _working_hand_target(category: str, key_positions: np.ndarray, root_xy: np.n
 def sample_scene(category: str, qpos: np.ndarray, key_positions: np.ndarray, rng: np.random.Generator,
                  settings: SceneSettings = SceneSettings()) -> Scene:
     """A scene around one reference clip (``qpos`` (T, 35), ``key_positions`` (T, 5, 3))."""
-    root_xy = qpos[:, :2]
+    root_xy = qpos[:, ROOT_XY]
     kind, turn = classify(qpos)
     payload = float(rng.uniform(*settings.payload_kg))
     if kind == "corridor_corner":
@@ -193,7 +194,7 @@ def goal_error(scene: Scene, key_positions: np.ndarray, pelvis_xy: np.ndarray, r
     locomotion: final pelvis distance to the reference's end point."""
     if scene.goal is None:
         return float(np.linalg.norm(pelvis_xy[-1] - ref_final_xy))
-    hands = key_positions[:, [KEY_SITE_INDEX[h] for h in HAND_SITES]]
+    hands = key_positions[:, [KEY_SITE_INDEX[h] for h in HAND_BODIES]]
     closest = float(np.linalg.norm(hands - scene.goal, axis=-1).min())
     return max(0.0, closest - scene.params["goal_radius_m"])
 
