@@ -277,6 +277,42 @@ def test_support_cache_reuses_only_unmoved_points():
     assert cache.polygon([]) is None
 
 
+def test_support_cache_same_points_as_last_call():
+    cache = SP.SupportCache(buffer_m=0.01, tolerance_m=1e-4)
+    square = [(0.0, 0.0), (0.1, 0.0), (0.1, 0.1), (0.0, 0.1)]
+    first = cache.polygon(square)
+    drifted = [(x + 5e-5, y) for x, y in square]
+    assert cache.polygon(drifted) is first and cache.polygon(list(drifted)) is first
+    # drift accumulates against the points the polygon was built from, not the last call's
+    assert cache.polygon([(x + 1.5e-4, y) for x, y in square]) is not first
+    rebuild = SP.SupportCache(buffer_m=0.01, tolerance_m=-1.0)  # never reuse (bench --rebuild-support)
+    assert rebuild.polygon(square) is not rebuild.polygon(square)
+
+
+def test_polygon_margin_uses_its_edges():
+    polygon = SP.support_polygon([(0.0, 0.0), (0.2, 0.0), (0.2, 0.1), (0.0, 0.1)])
+    assert polygon.margin(0.1, 0.05) == pytest.approx(0.05) and polygon.margin(0.3, 0.05) == pytest.approx(-0.1)
+    assert [e for e in polygon.edges()] == list(zip(polygon.vertices, polygon.vertices[1:] + polygon.vertices[:1]))
+
+
+def test_floor_contacts_read_the_current_contacts(model):
+    """The cached per-count contact views follow the contacts step by step (MjData never moves them)."""
+    data = mujoco.MjData(model)
+    data.qpos[:] = ST.stand_qpos(model)
+    mujoco.mj_forward(model, data)
+    contacts = C.FloorContacts(model)
+    soles = [model.geom(name).id for name in T.SOLE_GEOMS]
+    for _ in range(40):
+        mujoco.mj_step(model, data)
+        contacts.update(data)
+        fresh = [[tuple(c.pos) for c in data.contact if soles[foot] in (c.geom1, c.geom2)] for foot in range(2)]
+        assert contacts.feet_in_contact == tuple(bool(f) for f in fresh)
+        assert sorted(contacts.points) == sorted((x, y) for f in fresh for x, y, _ in f)
+        for foot, mine in enumerate(fresh):
+            if mine:
+                np.testing.assert_array_equal(contacts.centroid(foot), np.sum(mine, axis=0) / len(mine))
+
+
 # ================================================================================ safety limits
 
 

@@ -172,7 +172,7 @@ class Executor:
         step per frame, joint targets = the next frame's hinge angles (+ ``residuals`` (n, nu), row
         k for step k); stops at the first termination. The COM-over-support check runs in the
         target frames that hold ``static_support`` (computed from ``qpos`` when absent, see
-        :func:`ergorl.sim.safety.reference_static_support`). Always records, whatever ``record`` says."""
+        :func:`ergorl.sim.contacts.reference_static_support`). Always records, whatever ``record`` says."""
         qpos, qvel = np.asarray(reference["qpos"], dtype=float), np.asarray(reference["qvel"], dtype=float)
         n = len(qpos)
         static = reference_static_support(self.model, reference)

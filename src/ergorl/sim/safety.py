@@ -28,17 +28,19 @@ in this order:
     The centre of gravity projected on the floor outside the support polygon for longer than
     ``com_outside_grace_s`` **of quasi-static time**: steps checked with ``static_balance=False``
     (frames where the demonstration itself has its COM outside its own footprint, i.e. walking
-    steps and other dynamic phases, see :func:`ergorl.sim.contacts.static_support_frames`) interrupt the count, since
-    a static criterion says nothing there; a fall in such a phase ends as ``fall`` or
-    ``non_foot_contact``. Centre of gravity: the
-    whole-body COM (``subtree_com`` of the root body) combined with the payload, i.e. the downward
-    ``xfrc_applied`` forces present at :meth:`SafetyMonitor.reset` as point weights.
+    steps and other dynamic phases, see :func:`ergorl.sim.contacts.static_support_frames`)
+    interrupt the count, since a static criterion says nothing there; a fall in such a phase ends
+    as ``fall`` or ``non_foot_contact``. Centre of gravity: the whole-body COM (``subtree_com``
+    of the root body) combined with the payload, i.e. the downward ``xfrc_applied`` forces
+    present at :meth:`SafetyMonitor.reset` as point weights.
     Support polygon: convex hull of the sole-floor contact points; fewer than three distinct or
     collinear points are widened by a square of ``support_buffer_m`` around each point. Without
     any support contact the COM counts as outside.
 
-The quantities measured on the way (lumbar load, COM, support polygon and COM margin, feet in
-contact) are kept in :attr:`SafetyMonitor.reading` for recording, so they are computed once per step.
+Support geometry: :mod:`ergorl.sim.support`; floor contacts and sole footprints:
+:mod:`ergorl.sim.contacts`. The quantities measured on the way (lumbar load, COM, support
+polygon and COM margin, feet in contact) are kept in :attr:`SafetyMonitor.reading` for
+recording, so they are computed once per step.
 """
 
 from __future__ import annotations

@@ -77,7 +77,8 @@ class Scene:
                 world.add_geom(name=name, type=mujoco.mjtGeom.mjGEOM_BOX,
                                size=[half_length, WALL_THICKNESS_M, WALL_HEIGHT_M / 2],
                                pos=[centre[0], centre[1], WALL_HEIGHT_M / 2],
-                               quat=Rotation.from_euler("z", yaw).as_quat(scalar_first=True), rgba=[0.6, 0.6, 0.65, 0.4])
+                               quat=Rotation.from_euler("z", yaw).as_quat(scalar_first=True),
+                               rgba=[0.6, 0.6, 0.65, 0.4])
                 names.append(name)
         if self.kind == "low_clearance":
             x0, x1 = self.params["passage_start_x"], self.params["passage_end_x"]
