@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
-
 import mujoco
 import numpy as np
 import pytest
@@ -11,6 +9,7 @@ import pytest
 from ergorl.rates import PHYSICS_TIMESTEP_S
 from ergorl.sim.arena import FLOOR_GEOM, Arena, add_scene, compose
 from ergorl.sim.humanoid import build_humanoid, write_humanoid_xml
+from ergorl.sim.scenes import Scene
 from ergorl.sim.standing import synthetic_subject
 from ergorl.sim.tables import BODY_NAMES, JOINT_NAMES, SOLE_GEOMS
 from ergorl.sim.walker import build_walker
@@ -28,16 +27,9 @@ PRE_SPLIT_SUMS = {"geom_size": 2.2955741834646917, "kp": 38100.0, "dof_damping":
                   "body_inertia": 0.8990078722164578}
 
 
-@dataclass
-class WallScene:
-    payload_kg: float = 0.0
-    params: dict = field(default_factory=dict)
-    clearance_geoms: tuple[str, ...] = ()
-
-    def apply(self, spec: mujoco.MjSpec) -> None:
-        spec.worldbody.add_geom(name="scene_wall", type=mujoco.mjtGeom.mjGEOM_BOX, size=[0.05, 1.0, 1.0],
-                                pos=[2.0, 0.0, 1.0])
-        self.clearance_geoms = ("scene_wall",)
+def ceiling_scene() -> Scene:
+    return Scene("low_clearance", 5.0, {"passage_start_x": 0.5, "passage_end_x": 2.5, "passage_centre_y": 0.0,
+                                        "ceiling_height_m": 1.9})
 
 
 def model_arrays(model: mujoco.MjModel) -> dict[str, np.ndarray]:
@@ -96,12 +88,12 @@ def test_arena_options_are_the_arenas():
 
 
 def test_scene_composes_after_the_floor():
-    scene = WallScene()
+    scene = ceiling_scene()
     spec = compose(build_walker(None), scene=scene)
     model = spec.compile()
-    assert model.geom("scene_wall").id == 1 and model.geom(FLOOR_GEOM).id == 0
-    assert scene.clearance_geoms == ("scene_wall",)
-    again = add_scene(build_humanoid(None), WallScene()).compile()
+    assert model.geom("scene_ceiling").id == 1 and model.geom(FLOOR_GEOM).id == 0
+    assert scene.clearance_geoms == ("scene_ceiling",)
+    again = add_scene(build_humanoid(None), ceiling_scene()).compile()
     np.testing.assert_array_equal(again.geom_pos, model.geom_pos)
 
 
