@@ -6,7 +6,10 @@ same number of steps, side by side in one process; each is repeated and the medi
 The executor does physics + safety check + per-step records; the bare loop only sets ``ctrl``
 and calls ``mj_step`` ``CONTROL_SUBSTEPS`` times per control step.
 
-Usage: ``python scripts/bench_executor.py [--episodes 20] [--repeats 5] [--rebuild-support]``.
+Usage: ``python scripts/bench_executor.py [--episodes 20] [--repeats 5] [--rebuild-support]
+[--compare-src DIR]``. ``--compare-src`` also times the executor of another checkout's ``src``
+(e.g. ``git archive <rev> src | tar -x -C /tmp/old``, then ``/tmp/old/src``) in the same
+process, interleaved with the other two: before/after ratios side by side, under the same load.
 
 Measured on the 2-vCPU development machine (runs vary by ~5 %): bare ~10.2k control steps/s
 (~98 us), executor ~6.8-7.3k (~137-150 us), ratio 1.44-1.52x; with ``--rebuild-support`` (the
@@ -17,6 +20,7 @@ from __future__ import annotations
 
 import argparse
 import statistics
+import sys
 import tempfile
 import time
 from pathlib import Path
@@ -60,36 +64,65 @@ def executor_loop(executor: Executor, qpos: np.ndarray, targets: np.ndarray, epi
     return time.perf_counter() - start
 
 
+def executor_from(src: str, xml: Path) -> object:
+    """An executor built from the ``ergorl`` package under ``src`` (another checkout): its modules
+    are imported under their own names and then set aside, so this process's ``ergorl`` stays
+    the one it started with; the returned object keeps the other code alive."""
+    ours = {k: v for k, v in sys.modules.items() if k == "ergorl" or k.startswith("ergorl.")}
+    for k in ours:
+        del sys.modules[k]
+    sys.path.insert(0, src)
+    try:
+        from ergorl.sim.executor import Executor as OtherExecutor
+
+        return OtherExecutor(xml)
+    finally:
+        sys.path.remove(src)
+        for k in [k for k in sys.modules if k == "ergorl" or k.startswith("ergorl.")]:
+            del sys.modules[k]
+        sys.modules.update(ours)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--episodes", type=int, default=20)
     parser.add_argument("--repeats", type=int, default=5)
     parser.add_argument("--rebuild-support", action="store_true",
                         help="rebuild the support polygon every step (worst case: moving contacts, e.g. walking)")
+    parser.add_argument("--compare-src", metavar="DIR",
+                        help="also time the executor of the ergorl package under DIR (another checkout's src)")
     args = parser.parse_args()
 
     with tempfile.TemporaryDirectory() as tmp:
         xml = H.write_humanoid_xml(ST.synthetic_subject(*SUBJECT), Path(tmp) / "subject.xml")
-        executor = Executor(xml)
+        executors = {"executor": Executor(xml)}
+        if args.compare_src:
+            executors["compared"] = executor_from(args.compare_src, xml)
     if args.rebuild_support:
-        executor.monitor.support.tolerance_m = -1.0  # never reuse the last polygon
+        for other in executors.values():
+            other.monitor.support.tolerance_m = -1.0  # never reuse the last polygon
+    executor = executors["executor"]
     model = executor.model
     qpos = ST.stand_qpos(model)
     targets = np.zeros((EPISODE_STEPS, model.nu))
     steps = args.episodes * EPISODE_STEPS
 
     bare_loop(model, qpos, targets, 1)  # warm-up
-    executor_loop(executor, qpos, targets, 1)
-    rates = {"bare": [], "executor": []}
-    for _ in range(args.repeats):  # interleaved, so drifts in machine load hit both alike
+    for other in executors.values():
+        executor_loop(other, qpos, targets, 1)
+    rates: dict[str, list[float]] = {"bare": [], **{name: [] for name in executors}}
+    for _ in range(args.repeats):  # interleaved, so drifts in machine load hit all alike
         rates["bare"].append(steps / bare_loop(model, qpos, targets, args.episodes))
-        rates["executor"].append(steps / executor_loop(executor, qpos, targets, args.episodes))
-    bare, full = statistics.median(rates["bare"]), statistics.median(rates["executor"])
+        for name, other in executors.items():
+            rates[name].append(steps / executor_loop(other, qpos, targets, args.episodes))
+    median = {name: statistics.median(values) for name, values in rates.items()}
     print(f"{'loop':<10}{'control steps/s':>18}{'us/step':>10}")
-    print(f"{'bare':<10}{bare:>18.0f}{1e6 / bare:>10.1f}")
-    print(f"{'executor':<10}{full:>18.0f}{1e6 / full:>10.1f}")
-    print(f"ratio (executor time / bare time): {bare / full:.2f}x  "
-          f"({args.repeats} repeats x {steps} control steps, median)")
+    for name, rate in median.items():
+        print(f"{name:<10}{rate:>18.0f}{1e6 / rate:>10.1f}")
+    for name in executors:
+        label = "executor" if name == "executor" else f"executor of {args.compare_src}"
+        print(f"ratio ({label} time / bare time): {median['bare'] / median[name]:.2f}x  "
+              f"({args.repeats} repeats x {steps} control steps, median)")
 
 
 if __name__ == "__main__":

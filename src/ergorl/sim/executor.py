@@ -66,16 +66,15 @@ class _RecordViews:
     hinges: np.ndarray
     site_xpos: np.ndarray
     pelvis: np.ndarray
-    root_com: np.ndarray
     right_foot_force: np.ndarray  # external force on the foot body (world axes) from cfrc_ext
     left_foot_force: np.ndarray
     foot_velocity: tuple[np.ndarray, ...]  # cvel rows of the feet
 
     @classmethod
-    def of(cls, data: mujoco.MjData, feet: np.ndarray, root: int, pelvis: int, hinges: slice) -> "_RecordViews":
+    def of(cls, data: mujoco.MjData, feet: np.ndarray, pelvis: int, hinges: slice) -> "_RecordViews":
         right, left = (int(b) for b in feet)
         return cls(ctrl=data.ctrl, qvel=data.qvel, actuator_force=data.actuator_force, hinges=data.qpos[hinges],
-                   site_xpos=data.site_xpos, pelvis=data.xpos[pelvis], root_com=data.subtree_com[root],
+                   site_xpos=data.site_xpos, pelvis=data.xpos[pelvis],
                    right_foot_force=data.cfrc_ext[right, 3:], left_foot_force=data.cfrc_ext[left, 3:],
                    foot_velocity=tuple(data.cvel[int(b)] for b in feet))
 
@@ -104,8 +103,10 @@ class Executor:
         self._feet = np.array([m.body(name).id for name in FOOT_BODIES])
         self._key_sites = np.array([m.site(name).id for name in KEY_SITES])
         self._hinge_qpos = HINGE_QPOS
-        self._views = _RecordViews.of(self.data, self._feet, int(m.body_rootid[m.body(ROOT_BODY).id]),
-                                      m.body(ROOT_BODY).id, self._hinge_qpos)
+        pelvis = m.body(ROOT_BODY).id
+        if int(m.body_rootid[pelvis]) != pelvis:  # foot slip takes cvel's reference point from the reading's COM
+            raise ValueError(f"{ROOT_BODY!r} must be the root body of the model")
+        self._views = _RecordViews.of(self.data, self._feet, pelvis, self._hinge_qpos)
         self._qvel_last_start = np.zeros(m.nv)
         self._qvel_end = np.zeros(m.nv)
         self._step = 0
@@ -257,7 +258,7 @@ class Executor:
             return
         (rx, ry, rz), (lx, ly, lz) = v.right_foot_force.tolist(), v.left_foot_force.tolist()
         feet = reading.feet_in_contact
-        right_slip, left_slip = self._foot_slip(feet) if True in feet else (0.0, 0.0)
+        right_slip, left_slip = self._foot_slip(feet, reading.com) if True in feet else (0.0, 0.0)
         support = reading.support
         SCALAR_ROW.pack_into(  # SCALAR_LAYOUT order, straight into the row's bytes
             self._scalar_bytes, i * SCALAR_ROW.size,
@@ -266,15 +267,15 @@ class Executor:
             reading.com_margin_m, rz, lz, math.hypot(rx, ry), math.hypot(lx, ly), right_slip, left_slip)
         r.foot_contact[i] = feet
 
-    def _foot_slip(self, in_contact: tuple[bool, ...]) -> list[float]:
+    def _foot_slip(self, in_contact: tuple[bool, ...], root_com: tuple[float, float, float]) -> list[float]:
         """Horizontal speed of each sole's contact-point centroid (0 for a foot off the floor):
-        the foot body's velocity (``cvel``: [angular, linear] about the root subtree COM) moved to
-        that point, v + w x r."""
+        the foot body's velocity (``cvel``: [angular, linear] about the root subtree COM
+        ``root_com``, which the safety reading holds) moved to that point, v + w x r."""
         slip = [0.0] * len(in_contact)
         if not any(in_contact):
             return slip
         views, centroid = self._views, self.monitor.contacts.centroid
-        cx, cy, cz = views.root_com.tolist()
+        cx, cy, cz = root_com
         for k, touching in enumerate(in_contact):
             if touching:
                 wx, wy, wz, vx, vy, _ = views.foot_velocity[k].tolist()
