@@ -164,4 +164,3 @@ def reference_static_support(model: mujoco.MjModel, reference: Mapping[str, np.n
     :func:`static_support_frames` from its ``qpos`` when the reference has none."""
     static = reference.get("static_support")
     return static_support_frames(model, reference["qpos"]) if static is None else np.asarray(static, dtype=bool)
-

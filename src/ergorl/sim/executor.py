@@ -306,5 +306,3 @@ def reference_key_positions(model: mujoco.MjModel, qpos: np.ndarray) -> np.ndarr
         mujoco.mj_kinematics(model, data)
         out[i] = data.site_xpos[sites]
     return out
-
-

@@ -91,7 +91,6 @@ def full_precision_xml(spec: mujoco.MjSpec) -> str:
     return ElementTree.tostring(root, encoding="unicode")
 
 
-
 def write_humanoids(subjects: pd.DataFrame, out_dir: str | Path, gains: str = DEFAULT_GAIN_SET,
                     stiffness: float = DEFAULT_STIFFNESS, damping: float = DEFAULT_DAMPING) -> pd.DataFrame:
     """Rule ``humanoids``: one ``<subject_id>.xml`` per subject row; returns an index with mass, nq, nu."""

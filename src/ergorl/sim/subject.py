@@ -193,5 +193,3 @@ def humanoid_parameters(subject: Subject | None, gains: str = DEFAULT_GAIN_SET,
         range_deg=MappingProxyType(narrowed_ranges_deg(subject)),
         gains=MappingProxyType({h.name: base[h.group].stiffened(stiffness, damping).scaled(scale) for h in HINGE_DEFS}),
         gain_scale=scale)
-
-

@@ -109,7 +109,6 @@ def support_polygon(points_xy: list[Point], buffer_m: float = DEFAULT_SUPPORT_BU
     return SupportPolygon(tuple(vertices), area)
 
 
-
 class SupportCache:
     """The support polygon of the current contacts, rebuilt only when a contact point moved by
     more than ``tolerance_m`` from the points it was built from (or the contact count changed):
@@ -142,4 +141,3 @@ class SupportCache:
         tol = self.tolerance_m
         return len(points) == len(self._points) and all(
             abs(x0 - x1) <= tol and abs(y0 - y1) <= tol for (x0, y0), (x1, y1) in zip(points, self._points))
-

@@ -38,7 +38,6 @@ BODY_NAMES: tuple[str, ...] = (
     "right_upper_arm", "right_lower_arm", "right_hand", "left_upper_arm", "left_lower_arm", "left_hand",
     "right_thigh", "right_shin", "right_foot", "left_thigh", "left_shin", "left_foot",
 )
-# Isaac Lab humanoid_amp key_body_names (the 81-D observation's 4 key bodies).
 HAND_BODIES: tuple[str, ...] = ("right_hand", "left_hand")  # the payload hangs here
 FOOT_BODIES: tuple[str, ...] = ("right_foot", "left_foot")
 # Isaac Lab humanoid_amp key_body_names (the 81-D observation's 4 key bodies).
@@ -67,12 +66,15 @@ HINGE_QVEL = slice(FREE_JOINT_NV, None)  # qvel: the hinge velocities, JOINT_NAM
 # the sole's bottom face is the four with z = -1 (in the same x, y order).
 BOX_CORNER_SIGNS = np.array([[sx, sy, sz] for sx in (-1.0, 1.0) for sy in (-1.0, 1.0) for sz in (-1.0, 1.0)])
 BOTTOM_CORNER_SIGNS = BOX_CORNER_SIGNS[BOX_CORNER_SIGNS[:, 2] < 0.0]
+BOX_CORNER_SIGNS.setflags(write=False)
+BOTTOM_CORNER_SIGNS.setflags(write=False)
 
 
 def box_corners(half_size: np.ndarray, bottom_only: bool = False) -> np.ndarray:
     """Corners (8, 3), or the bottom four (4, 3), of a box geom with half-extents ``half_size``,
     in the geom's frame."""
     return (BOTTOM_CORNER_SIGNS if bottom_only else BOX_CORNER_SIGNS) * half_size
+
 
 # ----------------------------------------------------------------------------- segment lengths
 REFERENCE_STATURE_M = 1.611  # measured, humanoid.md section 1a
@@ -124,7 +126,6 @@ DRILLIS_CONTINI_FRACTIONS: Mapping[str, float] = MappingProxyType({
 _WINTER_PELVIS, _WINTER_ABDOMEN, _WINTER_THORAX = 0.142, 0.139, 0.216
 PELVIS_TRUNK_SHARE = (_WINTER_PELVIS + _WINTER_ABDOMEN / 2) / (_WINTER_PELVIS + _WINTER_ABDOMEN + _WINTER_THORAX)
 TORSO_TRUNK_SHARE = 1.0 - PELVIS_TRUNK_SHARE
-
 
 
 # ============================================================================ model definition
@@ -312,5 +313,3 @@ FLEXION_SIGN: Mapping[str, int] = MappingProxyType({
 })
 ABDUCTION_SIGN: Mapping[str, int] = MappingProxyType({
     hinge: sign for motion in ("shoulder_abduction", "hip_abduction") for hinge, sign in motion_hinges(motion)})
-
-
