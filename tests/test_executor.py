@@ -166,7 +166,7 @@ def test_scene_and_payload(xml, executor, standing):
     assert loaded_executor.model.geom("scene_wall").id >= 0 and scene.clearance_geoms == ("scene_wall",)
     reference = forward_stance(standing)
     unloaded, loaded = executor.play_reference(reference), loaded_executor.play_reference(reference)
-    hands = [loaded_executor.model.body(h).id for h in ("right_hand", "left_hand")]
+    hands = [loaded_executor.model.body(h).id for h in T.HAND_BODIES]
     np.testing.assert_allclose(loaded_executor.data.xfrc_applied[hands, 2], -10.0 * G / 2)
     assert unloaded.summary.success and loaded.summary.success
     assert loaded.summary.peak_l5s1_n > unloaded.summary.peak_l5s1_n

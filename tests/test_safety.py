@@ -25,7 +25,6 @@ from ergorl.sim.lumbar import (
 
 SUBJECT = (1.75, 75.0, "male")
 SETTLE_STEPS = 120  # 1 s of physics
-HANDS = ("right_hand", "left_hand")
 G = 9.81
 
 
@@ -69,8 +68,8 @@ def stoop_targets(flexion_deg: float) -> np.ndarray:
 
 
 def set_payload(model: mujoco.MjModel, data: mujoco.MjData, payload_kg: float) -> None:
-    for hand in HANDS:
-        data.xfrc_applied[model.body(hand).id, 2] = -payload_kg * G / len(HANDS)
+    for hand in T.HAND_BODIES:
+        data.xfrc_applied[model.body(hand).id, 2] = -payload_kg * G / len(T.HAND_BODIES)
 
 
 def settle(model: mujoco.MjModel, targets: np.ndarray, payload_kg: float = 0.0, steps: int = SETTLE_STEPS,

@@ -1,10 +1,13 @@
 """Reference-tracking executor: PD targets in, 30 Hz physics + safety + records out.
 
 It is the inner loop of the RL environment, so the per-step work is kept small: ids and views
-into ``MjData`` are resolved once, the few contacts are handled with plain Python floats (cheaper
-than numpy calls on arrays this small), the support polygon is reused while the contacts stay
-put, per-step scalars go into one table row, and MuJoCo's step is split so that no stage runs
-twice (``scripts/bench_executor.py`` measures the cost against a bare ``mj_step`` loop).
+into ``MjData`` (contact arrays and sole poses included) are resolved once, the few contacts are
+handled with plain Python floats (cheaper than numpy calls on arrays this small), the sole
+footprints and the support polygon are reused while the soles stay put, ``qpos`` is read once
+for the divergence and joint-limit checks, the per-step scalars are packed straight into one row
+of the record table, and MuJoCo's step is split so that no stage runs twice
+(``scripts/bench_executor.py`` measures the cost against a bare ``mj_step`` loop). The records
+themselves are :mod:`ergorl.sim.records`.
 
 One control step (:meth:`Executor.step`)
 ----------------------------------------
