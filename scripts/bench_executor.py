@@ -11,9 +11,13 @@ Usage: ``python scripts/bench_executor.py [--episodes 20] [--repeats 5] [--rebui
 (e.g. ``git archive <rev> src | tar -x -C /tmp/old``, then ``/tmp/old/src``) in the same
 process, interleaved with the other two: before/after ratios side by side, under the same load.
 
-Measured on the 2-vCPU development machine (runs vary by ~5 %): bare ~10.2k control steps/s
-(~98 us), executor ~6.8-7.3k (~137-150 us), ratio 1.44-1.52x; with ``--rebuild-support`` (the
-support polygon rebuilt every step, as when contacts move) 1.5-1.8x.
+Measured on the 2-vCPU development machine, shared with other jobs (load average 3-6, so
+wall-clock runs vary by 10-20 %): bare ~94-100 us per control step when quiet; executor before
+the cost work (commit cde991e) 1.44-1.52x, after it 1.31-1.49x in separate runs, and side by
+side in one process (``--compare-src``, order alternated) 0.83-0.92 of the old executor's time;
+on CPU time, the minimum over 20 episodes gives 41-45 us of Python per step before and 31-33 us
+after (1.45-1.49x -> 1.35x). With ``--rebuild-support`` (the support polygon rebuilt every
+step, as when contacts move) 1.5-1.8x before.
 """
 
 from __future__ import annotations
@@ -111,10 +115,12 @@ def main() -> None:
     for other in executors.values():
         executor_loop(other, qpos, targets, 1)
     rates: dict[str, list[float]] = {"bare": [], **{name: [] for name in executors}}
+    order = list(executors.items())
     for _ in range(args.repeats):  # interleaved, so drifts in machine load hit all alike
         rates["bare"].append(steps / bare_loop(model, qpos, targets, args.episodes))
-        for name, other in executors.items():
+        for name, other in order:
             rates[name].append(steps / executor_loop(other, qpos, targets, args.episodes))
+        order.reverse()  # neither executor always runs right after the bare loop
     median = {name: statistics.median(values) for name, values in rates.items()}
     print(f"{'loop':<10}{'control steps/s':>18}{'us/step':>10}")
     for name, rate in median.items():
