@@ -31,7 +31,6 @@ from __future__ import annotations
 import dataclasses
 import json
 import logging
-import zlib
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -48,13 +47,16 @@ from ergorl.risk.features import (
 from ergorl.parallel import map_isolated
 from ergorl.rates import CONTROL_DT_S
 from ergorl.risk.posture import BodyIndex, read_state
+from ergorl.sim.contacts import reference_static_support
 from ergorl.sim.executor import Executor
-from ergorl.sim.safety import PHYSICS_DIVERGENCE, SafetyLimits, reference_static_support
+from ergorl.sim.safety import PHYSICS_DIVERGENCE, SafetyLimits
 from ergorl.sim.scenes import SceneSettings, sample_scene
+from ergorl.sim.seeding import episode_seed
+from ergorl.sim.tables import HINGE_QPOS, HINGE_QVEL
 
 log = logging.getLogger(__name__)
 
-HINGE_QPOS, HINGE_QVEL = 7, 6
+WINDOW_STREAM = 7  # the seed stream of a clip's window episodes (RTO episodes use 0..per_clip-1)
 NEVER = 1e12  # a threshold no episode reaches (SafetyLimits takes finite numbers only)
 
 
@@ -102,10 +104,6 @@ def smooth_residuals(rng: np.random.Generator, steps: int, n_joints: int, scale_
     return np.clip(values, -2 * scale_rad, 2 * scale_rad)
 
 
-def _episode_seed(seed: int, clip_id: str) -> np.random.SeedSequence:
-    return np.random.SeedSequence([seed, zlib.crc32(clip_id.encode()), 7])
-
-
 def rollout_frames(executor: Executor, reference: Mapping[str, np.ndarray], start: int, targets: np.ndarray,
                    static: np.ndarray, index: BodyIndex, payload_kg: float) -> tuple[FrameBlock, str | None]:
     """Run ``targets`` (steps, nu) from reference frame ``start`` with ``payload_kg`` at the hands;
@@ -124,8 +122,8 @@ def rollout_frames(executor: Executor, reference: Mapping[str, np.ndarray], star
             break
         reading = executor.monitor.reading
         xpos, xmat = read_state(data, index)
-        rows["joint_angles"].append(data.qpos[HINGE_QPOS:].copy())
-        rows["joint_velocities"].append(data.qvel[HINGE_QVEL:].copy())
+        rows["joint_angles"].append(data.qpos[HINGE_QPOS].copy())
+        rows["joint_velocities"].append(data.qvel[HINGE_QVEL].copy())
         rows["xpos"].append(xpos)
         rows["xmat"].append(xmat)
         rows["feet_on_floor"].append(np.array(reading.feet_in_contact, dtype=bool))
@@ -146,7 +144,7 @@ def _clip_windows(args: tuple) -> tuple[list[dict], list[str]]:
     """The windows of one clip, and the termination reasons of its episodes too short for a window."""
     row, subject, model_xml, settings, spec, scene_settings, limits, seed = args
     reference = dict(np.load(row["path"]))
-    rng = np.random.default_rng(_episode_seed(seed, row["clip_id"]))
+    rng = np.random.default_rng(episode_seed(seed, row["clip_id"], WINDOW_STREAM))
     scene = sample_scene(row["category"], reference["qpos"], reference["key_positions"], rng, scene_settings)
     executor = Executor(model_xml, scene=scene, limits=collection_limits(limits), record=False)
     index = BodyIndex.of(executor.model)
@@ -159,7 +157,7 @@ def _clip_windows(args: tuple) -> tuple[list[dict], list[str]]:
         payload_kg = float(rng.uniform(*scene_settings.payload_kg))
         frames = np.minimum(np.arange(start + 1, start + steps + 1), n_ref - 1)
         residual = smooth_residuals(rng, steps, nu, settings.residual_scale_rad, settings.residual_knot_s)
-        targets = reference["qpos"][frames, HINGE_QPOS:] + residual
+        targets = reference["qpos"][frames, HINGE_QPOS] + residual
         block, reason = rollout_frames(executor, reference, start, targets, static, index, payload_kg)
         context = EpisodeContext(payload_kg, scene.kind, subject)
         safety_end = reason is not None and reason != PHYSICS_DIVERGENCE
