@@ -23,8 +23,10 @@ def test_direct_transitive_and_package_init_imports():
 
 
 def test_the_modules_the_issue_found_missing_are_tracked():
-    assert "sim/references.py" in names("humanoids.py")
-    assert {"sim/safety.py", "data/clips.py", "smpl/skeleton.py"} <= names("retarget.py")
+    humanoids = names("humanoids.py")
+    assert {"sim/humanoid.py", "sim/walker.py", "sim/arena.py", "sim/gains.py", "body/norms.py"} <= humanoids
+    assert "sim/retarget.py" not in humanoids  # building bodies does not run the IK
+    assert {"sim/references.py", "sim/contacts.py", "data/clips.py", "smpl/skeleton.py"} <= names("retarget.py")
 
 
 def test_lazy_and_relative_imports(tmp_path):

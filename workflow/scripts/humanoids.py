@@ -1,8 +1,8 @@
-"""Rule humanoids: one MJCF per subject."""
+"""Rule humanoids: one MJCF per subject, and their index (in the same folder)."""
 import pandas as pd
 
 from ergorl.jobs import workflow_job
-from ergorl.sim.references import write_humanoids
+from ergorl.sim.humanoid import write_humanoids
 
 with workflow_job(snakemake.log[0], snakemake.threads) as log:
     index = write_humanoids(pd.read_parquet(snakemake.input.subjects), snakemake.output.models,

@@ -1,11 +1,15 @@
 """Rule retarget: constrained IK of every clip onto its subject's humanoid."""
-from pathlib import Path
-
 import pandas as pd
 
 from ergorl.jobs import workflow_job
-from ergorl.sim.references import retarget_clips
+from ergorl.sim.references import RetargetOutputs, retarget_clips
 
-with workflow_job(snakemake.log[0], 1):
-    retarget_clips(pd.read_parquet(snakemake.input.clips), pd.read_parquet(snakemake.input.subjects),
-                   snakemake.input.humanoids, Path(snakemake.output.index).parent, threads=snakemake.threads)
+with workflow_job(snakemake.log[0], snakemake.threads):
+    retarget_clips(
+        clip_index=pd.read_parquet(snakemake.input.clips),
+        subjects=pd.read_parquet(snakemake.input.subjects),
+        humanoid_dir=snakemake.input.humanoids,
+        outputs=RetargetOutputs(index=snakemake.output.index, skipped=snakemake.output.skipped,
+                                data_dir=snakemake.output.data),
+        threads=snakemake.threads,
+    )

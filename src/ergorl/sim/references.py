@@ -1,28 +1,23 @@
-"""Rules ``humanoids`` and ``retarget``: per-subject MJCF bodies and per-clip reference motions.
-
-:func:`write_humanoids` (rule ``humanoids``) lives with the body builder in
-:mod:`ergorl.sim.humanoid` and is importable from here too.
-"""
+"""Rule ``retarget``: per-clip reference motions on the subject's humanoid (constrained IK)."""
 
 from __future__ import annotations
 
 import logging
-from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass
 from pathlib import Path
 
 import mujoco
 import numpy as np
 import pandas as pd
-from tqdm import tqdm
 
 from ergorl.data.clips import load_clip
+from ergorl.parallel import map_isolated
 from ergorl.rates import CONTROL_FPS
 from ergorl.sim.contacts import static_support_frames
-from ergorl.sim.humanoid import write_humanoids
 from ergorl.sim.retarget import KEYPOINTS, hinge_ranges, ik_model, solve_clip
 from ergorl.sim.tables import HINGE_QPOS, KEY_SITES
 
-__all__ = ["SKIPPED_COLUMNS", "phase_indices", "retarget_clips", "write_humanoids"]
+__all__ = ["SKIPPED_COLUMNS", "RetargetOutputs", "phase_indices", "retarget_clips"]
 
 log = logging.getLogger(__name__)
 
@@ -60,29 +55,38 @@ def _retarget_one(args: tuple[dict, str, float, str]) -> dict:
     }
 
 
+@dataclass(frozen=True)
+class RetargetOutputs:
+    """Where :func:`retarget_clips` writes: the index, the failed clips and the reference files."""
+
+    index: Path
+    skipped: Path
+    data_dir: Path
+
+    @classmethod
+    def under(cls, folder: str | Path) -> "RetargetOutputs":
+        """The workflow's layout (``results/retarget/``)."""
+        folder = Path(folder)
+        return cls(folder / "index.parquet", folder / "skipped.tsv", folder / "data")
+
+
 def retarget_clips(clip_index: pd.DataFrame, subjects: pd.DataFrame, humanoid_dir: str | Path,
-                   out_dir: str | Path, threads: int = 1) -> pd.DataFrame:
-    """Retarget every clip onto its subject's humanoid; writes ``data/<clip_id>.npz``,
-    ``index.parquet`` and ``skipped.tsv`` (a clip that fails is listed, never fatal)."""
-    out_dir = Path(out_dir)
-    (out_dir / "data").mkdir(parents=True, exist_ok=True)
+                   outputs: RetargetOutputs, threads: int = 1) -> pd.DataFrame:
+    """Retarget every clip onto its subject's humanoid; writes one reference npz per clip, the
+    index and the skipped clips (a clip that fails is listed, never fatal)."""
+    data_dir = Path(outputs.data_dir)
+    data_dir.mkdir(parents=True, exist_ok=True)
     foot = subjects.set_index("subject_id")["foot_m"]
     jobs = [(row, str(Path(humanoid_dir) / f"{row['subject_id']}.xml"), float(foot[row["subject_id"]]),
-             str(out_dir / "data" / f"{row['clip_id']}.npz")) for row in clip_index.to_dict("records")]
-    rows, skipped = [], []
-    with ProcessPoolExecutor(max_workers=max(1, threads)) as pool:
-        futures = [pool.submit(_retarget_one, job) for job in jobs]
-        for job, future in tqdm(zip(jobs, futures), total=len(jobs), desc="retarget", unit="clip", mininterval=2.0):
-            try:
-                rows.append(future.result())
-            except Exception as exc:  # one bad clip never kills the run
-                log.warning("retargeting %s failed: %s", job[0]["clip_id"], exc)
-                skipped.append({"clip_id": job[0]["clip_id"], "reason": f"{type(exc).__name__}: {exc}"})
-    pd.DataFrame(skipped, columns=SKIPPED_COLUMNS).to_csv(out_dir / "skipped.tsv", sep="\t", index=False)
+             str(data_dir / f"{row['clip_id']}.npz")) for row in clip_index.to_dict("records")]
+    mapped = map_isolated(_retarget_one, jobs, lambda job: job[0]["clip_id"], threads, "retarget")
+    rows = [row for _, row in mapped.done]
+    skipped = pd.DataFrame([{"clip_id": f.name, "reason": f.reason} for f in mapped.failed], columns=SKIPPED_COLUMNS)
+    skipped.to_csv(outputs.skipped, sep="\t", index=False)
     if not rows:
-        raise RuntimeError(f"no clip could be retargeted; see {out_dir / 'skipped.tsv'}")
+        raise RuntimeError(f"no clip could be retargeted; see {outputs.skipped}")
     index = pd.DataFrame(rows).sort_values("clip_id").reset_index(drop=True)
-    index.to_parquet(out_dir / "index.parquet", index=False)
+    index.to_parquet(outputs.index, index=False)
     log.info("retargeted %d clips (%d failed): IK error mean %.2f cm (max %.2f cm), limit violations %d",
              len(index), len(skipped), index.ik_err_mean_cm.mean(), index.ik_err_max_cm.max(), index.limit_violations.sum())
     return index
