@@ -24,6 +24,7 @@ from ergorl.sim.executor import Executor
 from ergorl.sim.safety import SafetyLimits
 from ergorl.sim.scenes import SceneSettings, sample_scene, task_metrics
 from ergorl.sim.seeding import episode_seed
+from ergorl.sim.tables import ROOT_XY
 
 log = logging.getLogger(__name__)
 
@@ -45,10 +46,8 @@ def _clip_episodes(args: tuple) -> list[dict]:
         episode_id = f"{row['clip_id']}__s{k}"
         np.savez_compressed(Path(episodes_dir) / f"{episode_id}.npz",
                             **{name: np.asarray(getattr(rollout, name)[:n], dtype=np.float32) for name in EPISODE_ARRAYS})
-        frames = rollout.frame[:n]  # the reference frame each step is compared with
-        metrics = task_metrics(scene, rollout.key_positions[:n], rollout.pelvis_position[:n, :2],
-                               reference["key_positions"][frames], reference["qpos"][frames, :2],
-                               ref_final_xy=reference["qpos"][-1, :2])
+        metrics = task_metrics(scene, rollout.key_positions[:n], rollout.pelvis_position[:n, ROOT_XY],
+                               ref_final_xy=reference["qpos"][-1, ROOT_XY])
         rows.append({"episode_id": episode_id, "clip_id": row["clip_id"], "subject_id": row["subject_id"],
                      "category": row["category"], "split": row["split"], "scene_index": k,
                      "reference_static_frac": float(np.mean(reference["static_support"])) if "static_support" in reference else math.nan,
@@ -114,7 +113,7 @@ def summarise_rollouts(table: pd.DataFrame, limits: SafetyLimits) -> dict:
         "peak_l5s1_n": {q: round(float(table.peak_l5s1_n.quantile(v)), 1) for q, v in (("p50", 0.5), ("p95", 0.95), ("max", 1.0))},
         "episodes_above_action_limit": round(float((table.peak_l5s1_n > limits.lumbar_action_limit_n).mean()), 4),
         "goal_error_m_mean": round(float(table.goal_error_m.mean()), 4),
-        "root_deviation_m_mean": round(float(table.root_deviation_m.mean()), 4),
+        "root_position_error_m_mean": round(float(table.root_position_error_m.mean()), 4),
         "clearance_violation_episodes": round(float((table.clearance_violations > 0).mean()), 4),
     }
 

@@ -13,9 +13,10 @@ Every episode gets a scene sampled from a seed (parameters recorded with the epi
 
 All scenes carry a virtual payload: a constant downward force at the hand frames for a mass
 drawn from the configured range, producing trunk moments and L5/S1 loading.
-Task metrics (:func:`task_metrics`): goal-reaching error, trajectory deviation from the
-demonstration (root and key bodies) and clearance violations (steps with the head above the
-ceiling or a key body outside the corridor).
+Task metrics (:func:`task_metrics`): goal-reaching error and clearance violations (steps with
+the head above the ceiling or a key body outside the corridor). Trajectory deviation from the
+demonstration (pelvis and key bodies) is the executor's (``RolloutSummary.root_position_error_m``,
+``key_body_error_mean_m``), measured once.
 """
 
 from __future__ import annotations
@@ -200,19 +201,11 @@ def goal_error(scene: Scene, key_positions: np.ndarray, pelvis_xy: np.ndarray, r
     return max(0.0, closest - scene.params["goal_radius_m"])
 
 
-def task_metrics(scene: Scene, key_positions: np.ndarray, pelvis_xy: np.ndarray, ref_key_positions: np.ndarray,
-                 ref_pelvis_xy: np.ndarray, ref_final_xy: np.ndarray | None = None) -> dict[str, float]:
-    """Goal error, trajectory deviation (root, key bodies) and clearance violations of a rollout.
-
-    The ``ref_*`` arrays are the reference frames matched with the executed steps, row by row;
-    ``ref_final_xy`` is the demonstration's end point (default: the last matched frame).
-    """
-    root_dev = np.linalg.norm(pelvis_xy - ref_pelvis_xy, axis=-1)
-    key_dev = np.linalg.norm(key_positions - ref_key_positions, axis=-1)
-    final = ref_pelvis_xy[-1] if ref_final_xy is None else ref_final_xy
+def task_metrics(scene: Scene, key_positions: np.ndarray, pelvis_xy: np.ndarray,
+                 ref_final_xy: np.ndarray) -> dict[str, float]:
+    """Goal error and clearance violations of a rollout (executed key bodies and pelvis, per step);
+    ``ref_final_xy`` is the demonstration's end point."""
     return {
-        "goal_error_m": goal_error(scene, key_positions, pelvis_xy, final),
-        "root_deviation_m": float(root_dev.mean()),
-        "key_deviation_m": float(key_dev.mean()),
+        "goal_error_m": goal_error(scene, key_positions, pelvis_xy, ref_final_xy),
         "clearance_violations": clearance_violations(scene, key_positions),
     }

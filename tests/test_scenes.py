@@ -1,0 +1,69 @@
+"""Scenes built around a reference, and the task metrics of a rollout in them."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+from ergorl.sim.scenes import SceneSettings, classify, clearance_violations, sample_scene, task_metrics
+from ergorl.sim.tables import HAND_BODIES, KEY_SITE_INDEX, KEY_SITES
+
+T = 90
+
+
+def reference(travel_m: float = 0.0, turn_deg: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+    """qpos (T, 35) walking ``travel_m`` along x while turning ``turn_deg``, and key positions."""
+    qpos = np.zeros((T, 35))
+    yaw = np.radians(np.linspace(0.0, turn_deg, T))
+    qpos[:, 0] = np.linspace(0.0, travel_m, T)
+    qpos[:, 2] = 0.9
+    qpos[:, 3:7] = Rotation.from_euler("z", yaw[:, None]).as_quat(scalar_first=True)
+    keys = np.zeros((T, len(KEY_SITES), 3))
+    keys[:] = qpos[:, None, :3]
+    keys[:, KEY_SITE_INDEX["head"], 2] = 1.6
+    for i, hand in enumerate(HAND_BODIES):
+        keys[:, KEY_SITE_INDEX[hand]] += [0.3, 0.2 * (1 - 2 * i), 0.1]
+    return qpos, keys
+
+
+def test_scene_kind_follows_travel_and_turn():
+    assert classify(reference()[0])[0] == "target_region"
+    assert classify(reference(3.0)[0])[0] == "low_clearance"
+    kind, turn = classify(reference(3.0, 90.0)[0])
+    assert kind == "corridor_corner" and turn == pytest.approx(90.0 * 75 / 89, abs=0.1)  # last vs first 15 frames
+
+
+@pytest.mark.parametrize("travel, turn", [(0.0, 0.0), (3.0, 0.0), (3.0, 90.0)])
+def test_scenes_are_seeded_within_the_configured_ranges_and_fit_the_demonstration(travel, turn):
+    qpos, keys = reference(travel, turn)
+    settings = SceneSettings(payload_kg=(5.0, 6.0))
+    a = sample_scene("reach", qpos, keys, np.random.default_rng(3), settings)
+    b = sample_scene("reach", qpos, keys, np.random.default_rng(3), settings)
+    assert a.record() == b.record() and 5.0 <= a.payload_kg <= 6.0
+    assert clearance_violations(a, keys) == 0  # the demonstration itself never violates its scene
+    if a.kind == "corridor_corner":
+        assert a.params["corridor_width_m"] >= settings.corridor_width_m[0]
+    if a.kind == "low_clearance":
+        assert a.params["ceiling_height_m"] > 1.6
+    if a.kind == "target_region":
+        assert settings.goal_radius_m[0] <= a.params["goal_radius_m"] <= settings.goal_radius_m[1]
+
+
+def test_task_metrics_goal_and_clearance():
+    qpos, keys = reference()
+    scene = sample_scene("reach", qpos, keys, np.random.default_rng(0))
+    at_goal = keys.copy()
+    at_goal[-1, KEY_SITE_INDEX[HAND_BODIES[0]]] = scene.goal
+    metrics = task_metrics(scene, at_goal, qpos[:, :2], qpos[-1, :2])
+    assert metrics == {"goal_error_m": 0.0, "clearance_violations": 0}
+    far = keys + [0.0, 0.0, 2.0]
+    assert task_metrics(scene, far, qpos[:, :2], qpos[-1, :2])["goal_error_m"] > 1.0
+    walk_q, walk_keys = reference(3.0)
+    tunnel = sample_scene("turning_locomotion", walk_q, walk_keys, np.random.default_rng(0))
+    ducking_not = walk_keys.copy()
+    ducking_not[:, KEY_SITE_INDEX["head"], 2] = tunnel.params["ceiling_height_m"]  # head hits the ceiling
+    inside = (walk_keys[:, 0, 0] >= tunnel.params["passage_start_x"]) & (walk_keys[:, 0, 0] <= tunnel.params["passage_end_x"])
+    metrics = task_metrics(tunnel, ducking_not, walk_q[:, :2], walk_q[-1, :2])
+    assert metrics["clearance_violations"] == int(inside.sum()) > 0
+    assert metrics["goal_error_m"] == pytest.approx(0.0)  # ended where the demonstration ends
