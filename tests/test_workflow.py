@@ -6,6 +6,7 @@ import json
 import os
 import shutil
 import subprocess
+import zipfile
 import sys
 from pathlib import Path
 
@@ -165,9 +166,9 @@ def test_touching_a_module_reruns_exactly_its_rules(moved, module, expected):
 
 def _comparable(path: Path):
     """A file's content for comparison: arrays, tables, state dicts, parsed json; bytes otherwise."""
-    if path.suffix == ".npz":
-        with np.load(path, allow_pickle=False) as data:
-            return {k: data[k] for k in data.files}
+    if path.suffix == ".npz":  # each member's .npy bytes (header + data); the zip's own timestamps differ
+        with zipfile.ZipFile(path) as archive:
+            return {name: archive.read(name) for name in archive.namelist()}
     if path.suffix == ".parquet":
         return pd.read_parquet(path)
     if path.suffix == ".pt":
