@@ -89,3 +89,41 @@ def test_chumpy_pickle_names_the_fix(tmp_path):
     (tmp_path / "SMPL_NEUTRAL.pkl").write_bytes(b"\x80\x02cchumpy.ch\nCh\nq\x00)\x81q\x01.")
     with pytest.raises(DataFormatError, match="clean_ch.py"):
         SmplBodyModels(tmp_path).get("neutral")
+
+
+def test_joints_and_rest_body_do_not_depend_on_torch_threads(smpl_dir):
+    """Reruns must be bit-identical whatever --cores / the rule's threads are: the forward pass
+    (a multi-threaded float32 GEMM rounded differently with 1 and 2 threads) runs pinned."""
+    import torch
+
+    rng = np.random.default_rng(0)
+    n = 600  # two chunks (512 + 88 frames)
+    moving = BodyMotion(root_orient=rng.normal(0.0, 0.8, (n, 3)), pose_body=rng.normal(0.0, 0.4, (n, 63)),
+                        trans=rng.normal(0.0, 1.0, (n, 3)), betas=rng.normal(0.0, 1.0, 16), gender="male", fps=30.0,
+                        source=Path("x"), flavour="smplh")
+    previous = torch.get_num_threads()
+    results = {}
+    try:
+        for threads in (1, 2):
+            torch.set_num_threads(threads)
+            models = SmplBodyModels(smpl_dir)  # a fresh model: the first call as in a workflow job
+            rest = models.rest_body(moving.betas, "female")
+            results[threads] = (models.joints(moving), rest.joints, rest.vertices)
+            assert torch.get_num_threads() == threads  # the caller's setting is restored
+    finally:
+        torch.set_num_threads(previous)
+    for one, two in zip(results[1], results[2]):
+        np.testing.assert_array_equal(one, two)
+
+
+def test_a_sequence_gives_the_same_joints_first_or_after_others(smpl_dir):
+    rng = np.random.default_rng(1)
+    n = 90
+    seq = BodyMotion(root_orient=rng.normal(0.0, 0.8, (n, 3)), pose_body=rng.normal(0.0, 0.4, (n, 63)),
+                     trans=rng.normal(0.0, 1.0, (n, 3)), betas=rng.normal(0.0, 1.0, 16), gender="male", fps=30.0,
+                     source=Path("x"), flavour="smplh")
+    first = SmplBodyModels(smpl_dir).joints(seq)
+    later = SmplBodyModels(smpl_dir)
+    later.joints(motion(n=700, betas=rng.normal(0.0, 1.0, 16)))
+    later.rest_body(np.zeros(16), "male")
+    np.testing.assert_array_equal(first, later.joints(seq))

@@ -8,8 +8,10 @@ frame (z-up, facing +x, left = +y).
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import pickle
+from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -30,6 +32,26 @@ MODEL_HELP = (
     "https://smpl.is.tue.mpg.de there, cleaned of chumpy with smplx's tools/clean_ch.py, "
     "or set body_model.smpl_dir: null to use the embedded stand-in"
 )
+
+
+# The SMPL forward pass runs in float64 on one intra-op thread: a float32 and/or multi-threaded
+# MKL GEMM (smplx's einsums over the 6890 vertices) rounds differently with the thread count and
+# batch size, so joints, rest bodies and everything derived from them (the embedded dataset's
+# poses, subject statures and masses, clips, retargeting, risk) changed with --cores and CPU
+# load. One thread makes the reduction order a function of the shapes only.
+DTYPE = torch.float64
+FORWARD_THREADS = 1
+
+
+@contextlib.contextmanager
+def _forward_threads(n: int = FORWARD_THREADS) -> Iterator[None]:
+    """Pin torch's intra-op thread count for a block, restoring the caller's afterwards."""
+    previous = torch.get_num_threads()
+    torch.set_num_threads(n)
+    try:
+        yield
+    finally:
+        torch.set_num_threads(previous)
 
 
 def canonical_to_zup(points: np.ndarray) -> np.ndarray:
@@ -79,7 +101,7 @@ class SmplBodyModels:
             import smplx  # imported lazily: smplx pulls in torch at import time
 
             try:
-                self._models[key] = smplx.SMPL(model_path=str(path), num_betas=16, batch_size=1).eval()
+                self._models[key] = smplx.SMPL(model_path=str(path), num_betas=16, batch_size=1, dtype=DTYPE).eval()
             except ModuleNotFoundError as exc:  # e.g. chumpy objects in an original pickle
                 raise DataFormatError(path, f"pickle needs module {exc.name!r}", "clean it with smplx's tools/clean_ch.py") from exc
             except (pickle.UnpicklingError, EOFError, AttributeError, KeyError, ValueError, TypeError) as exc:
@@ -91,7 +113,7 @@ class SmplBodyModels:
         b = np.zeros(model.num_betas)
         k = min(model.num_betas, betas.size)
         b[:k] = betas[:k]
-        return torch.as_tensor(np.repeat(b[None], n, axis=0), dtype=torch.float32)
+        return torch.as_tensor(np.repeat(b[None], n, axis=0), dtype=DTYPE)
 
     @torch.no_grad()
     def joints(self, motion: BodyMotion, chunk: int = 512) -> np.ndarray:
@@ -101,25 +123,27 @@ class SmplBodyModels:
         """
         model = self.get(motion.gender)
         out = []
-        for start in range(0, motion.n_frames, chunk):
-            sl = slice(start, min(start + chunk, motion.n_frames))
-            n = sl.stop - sl.start
-            body_pose = np.zeros((n, 69))
-            body_pose[:, :63] = motion.pose_body[sl]
-            result = model(
-                betas=self._betas(model, motion.betas, n),
-                global_orient=torch.as_tensor(motion.root_orient[sl], dtype=torch.float32),
-                body_pose=torch.as_tensor(body_pose, dtype=torch.float32),
-                transl=torch.as_tensor(motion.trans[sl], dtype=torch.float32),
-            )
-            out.append(result.joints[:, :N_SMPL_JOINTS].numpy().astype(np.float64))
+        with _forward_threads():
+            for start in range(0, motion.n_frames, chunk):
+                sl = slice(start, min(start + chunk, motion.n_frames))
+                n = sl.stop - sl.start
+                body_pose = np.zeros((n, 69))
+                body_pose[:, :63] = motion.pose_body[sl]
+                result = model(
+                    betas=self._betas(model, motion.betas, n),
+                    global_orient=torch.as_tensor(motion.root_orient[sl], dtype=DTYPE),
+                    body_pose=torch.as_tensor(body_pose, dtype=DTYPE),
+                    transl=torch.as_tensor(motion.trans[sl], dtype=DTYPE),
+                )
+                out.append(result.joints[:, :N_SMPL_JOINTS].numpy().astype(np.float64))
         return np.concatenate(out)
 
     @torch.no_grad()
     def rest_body(self, betas: np.ndarray, gender: str) -> RestBody:
         """The T-pose body for these betas, canonical frame, zero translation."""
         model = self.get(gender)
-        result = model(betas=self._betas(model, np.asarray(betas, dtype=float), 1))
+        with _forward_threads():
+            result = model(betas=self._betas(model, np.asarray(betas, dtype=float), 1))
         return RestBody(
             joints=result.joints[0, :N_SMPL_JOINTS].numpy().astype(np.float64),
             vertices=result.vertices[0].numpy().astype(np.float64),
