@@ -34,12 +34,12 @@ MODEL_HELP = (
 )
 
 
-# The SMPL forward pass runs in float64 on one intra-op thread: a float32 and/or multi-threaded
-# MKL GEMM (smplx's einsums over the 6890 vertices) rounds differently with the thread count and
-# batch size, so joints, rest bodies and everything derived from them (the embedded dataset's
-# poses, subject statures and masses, clips, retargeting, risk) changed with --cores and CPU
-# load. One thread makes the reduction order a function of the shapes only.
-DTYPE = torch.float64
+# The SMPL forward pass runs on one intra-op thread: smplx's float32 einsums/matmuls (MKL GEMM,
+# e.g. the 6890-vertex joint regression) split their sums by the thread count, so joints and rest
+# bodies, and everything derived from them (the embedded dataset's poses, subject statures and
+# masses, clips, retargeting, rollouts, risk), changed with --cores. On one thread the summation
+# order depends on the shapes only. (float64 was tried: 2x slower, no better reproducibility.)
+DTYPE = torch.float32
 FORWARD_THREADS = 1
 
 
