@@ -45,7 +45,7 @@ if USE_EMBEDDED_DATA:
             "logs/data/embedded_dataset.log",
         benchmark:
             "benchmarks/data/embedded_dataset.tsv"
-        threads: 2
+        threads: 1
         resources:
             mem_mb=4000,
         script:
@@ -75,7 +75,7 @@ rule clips:
         "logs/data/clips.log",
     benchmark:
         "benchmarks/data/clips.tsv"
-    threads: 2
+    threads: 1
     resources:
         mem_mb=6000,
     script:

@@ -43,7 +43,7 @@ rule train_teacher:
         "logs/risk/train_teacher.log",
     benchmark:
         "benchmarks/risk/train_teacher.tsv"
-    threads: 2
+    threads: 1
     resources:
         mem_mb=4000,
     script:
@@ -65,7 +65,7 @@ rule calibrate_teacher:
         "logs/risk/calibrate_teacher.log",
     benchmark:
         "benchmarks/risk/calibrate_teacher.tsv"
-    threads: 2
+    threads: 1
     resources:
         mem_mb=4000,
     script:
@@ -91,7 +91,7 @@ rule distill_student:
         "logs/risk/distill_student.log",
     benchmark:
         "benchmarks/risk/distill_student.tsv"
-    threads: 2
+    threads: 1
     resources:
         mem_mb=4000,
     script:
