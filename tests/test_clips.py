@@ -10,7 +10,8 @@ import yaml
 from conftest import babel_entry, babel_label, smooth_motion
 from ergorl.data.amass import save_amass
 from ergorl.data.babel import subject_id_from_feat_p
-from ergorl.data.clips import ClipOutputs, ClipSettings, build_clips, load_clip
+from ergorl.data.clips import ClipSettings, build_clips, load_clip
+from ergorl.outputs import PerClipOutputs
 from ergorl.errors import ErgoRLError
 
 CATEGORIES = yaml.safe_load(open("config/config.yaml"))["selection"]["categories"]
@@ -46,7 +47,7 @@ def dataset(tmp_path, write_babel):
 
 def test_build_clips_selects_and_skips(dataset, smpl_dir):
     out = dataset / "clips"
-    index = build_clips(dataset / "amass", dataset / "babel", smpl_dir, ClipOutputs.under(out), CATEGORIES, ClipSettings(stride_frames=30))
+    index = build_clips(dataset / "amass", dataset / "babel", smpl_dir, PerClipOutputs.under(out), CATEGORIES, ClipSettings(stride_frames=30))
     assert INDEX_COLUMNS <= set(index.columns)
     assert set(index.category) == {"stoop_bend", "crouch"}
     assert (index.n_frames == 240).all() and (index.fps == 30).all()
@@ -65,7 +66,7 @@ def test_build_clips_selects_and_skips(dataset, smpl_dir):
 
 
 def test_clip_joints_follow_the_motion(dataset, smpl_dir):
-    index = build_clips(dataset / "amass", dataset / "babel", smpl_dir, ClipOutputs.under(dataset / "clips"), CATEGORIES, ClipSettings())
+    index = build_clips(dataset / "amass", dataset / "babel", smpl_dir, PerClipOutputs.under(dataset / "clips"), CATEGORIES, ClipSettings())
     clip = load_clip(index.path.iloc[0])
     # the pelvis joint moves with the root translation (z-up world): same displacement
     np.testing.assert_allclose(np.diff(clip.joints[:, 0], axis=0), np.diff(clip.trans, axis=0), atol=1e-5)
@@ -76,7 +77,7 @@ def test_nothing_valid_is_fatal(tmp_path, write_babel, smpl_dir):
     write_babel({}, "val", tmp_path / "babel")
     (tmp_path / "amass").mkdir()
     with pytest.raises(ErgoRLError, match="no valid clip"):
-        build_clips(tmp_path / "amass", tmp_path / "babel", smpl_dir, ClipOutputs.under(tmp_path / "clips"), CATEGORIES, ClipSettings())
+        build_clips(tmp_path / "amass", tmp_path / "babel", smpl_dir, PerClipOutputs.under(tmp_path / "clips"), CATEGORIES, ClipSettings())
     assert (tmp_path / "clips" / "skipped.tsv").is_file()
 
 

@@ -1,5 +1,6 @@
 """Rule clips: BABEL selection, 30 Hz resampling, segmentation, SMPL joints."""
-from ergorl.data.clips import ClipOutputs, ClipSettings, build_clips
+from ergorl.data.clips import ClipSettings, build_clips
+from ergorl.outputs import PerClipOutputs
 from ergorl.jobs import workflow_job
 
 with workflow_job(snakemake.log[0], snakemake.threads):
@@ -7,7 +8,7 @@ with workflow_job(snakemake.log[0], snakemake.threads):
         amass_root=snakemake.params.amass_root,
         babel_dir=snakemake.params.babel_dir,
         smpl_dir=snakemake.params.smpl_dir,
-        outputs=ClipOutputs(index=snakemake.output.index, skipped=snakemake.output.skipped,
+        outputs=PerClipOutputs(index=snakemake.output.index, skipped=snakemake.output.skipped,
                             data_dir=snakemake.output.data),
         categories_spec=snakemake.params.categories,
         settings=ClipSettings(**snakemake.params.clips),

@@ -22,6 +22,7 @@ from ergorl.data.amass import load_amass
 from ergorl.data.babel import BabelSequence, load_babel, resolve_feat_p, slug, subject_id_from_feat_p
 from ergorl.data.resample import resample_motion
 from ergorl.data.selection import categories_from_config, frame_actions, frame_mask, select_windows
+from ergorl.outputs import PerClipOutputs
 from ergorl.errors import DataFormatError, ErgoRLError
 from ergorl.rates import CONTROL_FPS
 
@@ -36,21 +37,6 @@ class ClipSettings:
     clip_frames: int = 240
     stride_frames: int = 60
     min_coverage: float = 0.5
-
-
-@dataclass(frozen=True)
-class ClipOutputs:
-    """Where :func:`build_clips` writes: the index, the skipped-entries table and the clip files."""
-
-    index: Path
-    skipped: Path
-    data_dir: Path
-
-    @classmethod
-    def under(cls, folder: str | Path) -> "ClipOutputs":
-        """The workflow's layout: ``index.parquet``, ``skipped.tsv`` and ``data/`` in ``folder``."""
-        folder = Path(folder)
-        return cls(folder / "index.parquet", folder / "skipped.tsv", folder / "data")
 
 
 @dataclass(frozen=True)
@@ -85,7 +71,7 @@ def build_clips(
     amass_root: str | Path,
     babel_dir: str | Path,
     smpl_dir: str | Path,
-    outputs: ClipOutputs,
+    outputs: PerClipOutputs,
     categories_spec: dict,
     settings: ClipSettings,
     splits: tuple[str, ...] = ("train", "val"),

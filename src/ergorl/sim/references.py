@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import logging
-from dataclasses import dataclass
 from pathlib import Path
 
 import mujoco
@@ -11,13 +10,14 @@ import numpy as np
 import pandas as pd
 
 from ergorl.data.clips import load_clip
+from ergorl.outputs import PerClipOutputs
 from ergorl.parallel import map_isolated
 from ergorl.rates import CONTROL_FPS
 from ergorl.sim.contacts import static_support_frames
 from ergorl.sim.retarget import KEYPOINTS, hinge_ranges, ik_model, solve_clip
 from ergorl.sim.tables import HINGE_QPOS, KEY_SITES
 
-__all__ = ["SKIPPED_COLUMNS", "RetargetOutputs", "phase_indices", "retarget_clips"]
+__all__ = ["SKIPPED_COLUMNS", "phase_indices", "retarget_clips"]
 
 log = logging.getLogger(__name__)
 
@@ -55,23 +55,8 @@ def _retarget_one(args: tuple[dict, str, float, str]) -> dict:
     }
 
 
-@dataclass(frozen=True)
-class RetargetOutputs:
-    """Where :func:`retarget_clips` writes: the index, the failed clips and the reference files."""
-
-    index: Path
-    skipped: Path
-    data_dir: Path
-
-    @classmethod
-    def under(cls, folder: str | Path) -> "RetargetOutputs":
-        """The workflow's layout (``results/retarget/``)."""
-        folder = Path(folder)
-        return cls(folder / "index.parquet", folder / "skipped.tsv", folder / "data")
-
-
 def retarget_clips(clip_index: pd.DataFrame, subjects: pd.DataFrame, humanoid_dir: str | Path,
-                   outputs: RetargetOutputs, threads: int = 1) -> pd.DataFrame:
+                   outputs: PerClipOutputs, threads: int = 1) -> pd.DataFrame:
     """Retarget every clip onto its subject's humanoid; writes one reference npz per clip, the
     index and the skipped clips (a clip that fails is listed, never fatal)."""
     data_dir = Path(outputs.data_dir)

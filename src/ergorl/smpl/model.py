@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from ergorl.smpl.skeleton import N_SMPL_JOINTS, SMPL_JOINT_NAMES, SMPL_PARENTS  # noqa: F401 (re-exported)
+from ergorl.smpl.skeleton import N_SMPL_JOINTS
 from ergorl.errors import BodyModelError, DataFormatError
 from ergorl.smpl.motion import BodyMotion
 
