@@ -79,7 +79,7 @@ def box_corners(half_size: np.ndarray, bottom_only: bool = False) -> np.ndarray:
 # ----------------------------------------------------------------------------- segment lengths
 REFERENCE_STATURE_M = 1.611  # measured, humanoid.md section 1a
 # Joint-centre lengths / stature of the SMPL neutral average skeleton (the published rest
-# offsets in ergorl.embedded.smpl_standin, 1.703 m body).
+# offsets in ergorl.embedded.standin_skeleton, 1.703 m body).
 SMPL_LENGTH_FRACTIONS: Mapping[str, float] = MappingProxyType({
     "trunk": 0.3320, "neck_head": 0.0600, "shoulder_width": 0.2297, "upper_arm": 0.1526,
     "forearm": 0.1570, "hand": 0.0526, "hip_width": 0.0699, "thigh": 0.2276, "shank": 0.2498,
