@@ -6,6 +6,7 @@ from __future__ import annotations
 import numpy as np
 
 from ergorl.sim.retarget import KEYPOINTS
+from ergorl.sim.scenes import root_yaw
 
 K = {name: i for i, name in enumerate(KEYPOINTS)}
 # Skeleton lines over the retargeting keypoints; the trunk (pelvis - neck - head) is added by
@@ -29,10 +30,9 @@ def segments(points: np.ndarray) -> list[np.ndarray]:
 
 
 def heading_rad(qpos: np.ndarray) -> float:
-    """Yaw of the free root's quaternion (w, x, y, z) in ``qpos[3:7]``: the body's facing direction
-    (the humanoid faces its pelvis frame's +x)."""
-    w, x, y, z = (float(v) for v in qpos[3:7])
-    return float(np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z)))
+    """Yaw of the free root of one ``qpos`` row: the body's facing direction (the humanoid faces
+    its pelvis frame's +x); :func:`ergorl.sim.scenes.root_yaw` for a single frame."""
+    return float(root_yaw(np.asarray(qpos)[None])[0])
 
 
 def trunk_flexion_deg(points: np.ndarray) -> float:
