@@ -7,6 +7,7 @@ seed: 0                      # master seed; every stochastic step derives its se
 data:
   amass_root: null           # folder holding the AMASS tree; null = embedded stand-in (results/data/amass)
   babel_dir: null            # folder holding BABEL train.json / val.json; null = embedded stand-in
+  demo_loads_tsv: null       # TSV feat_p -> demo_load_kg (load carried in each recording); null = none (embedded: generated)
   splits: [train, val]       # BABEL files to read
 
 body_model:
@@ -20,6 +21,7 @@ embedded:                    # the generated stand-in dataset (used only where t
   source_fps: [120.0, 100.0, 60.0, 59.94, 250.0]
   smplx_fraction: 0.35       # share of sequences written as SMPL-X N *_stageii.npz
   val_fraction: 0.2          # share of sequences in BABEL val.json
+  demo_load_kg: [5.0, 15.0]  # load each task demonstration carries at the hands (counterbalanced)
 
 clips:
   clip_frames: 240           # 8 s at 30 Hz (the episode horizon)
@@ -54,9 +56,12 @@ humanoid:                    # per-subject MuJoCo bodies (PD gains fixed across 
   gains: ase                 # base gain set: ase (stands) | isaacgymenvs (falls on zero targets)
   stiffness: 3.0             # x kp and armature of the base set (see README, "Gains")
   damping: 1.0               # x kd of the base set (joint damping is not torque-clamped)
+  armature_floor: 2.0        # armature >= this x kp h^2: keeps the explicit PD servo stable at 1/120 s (0 = off)
 
 scenes:                      # construction-like layouts built around each reference clip
-  payload_kg: [5.0, 15.0]    # virtual payload at the hands (constant downward force)
+  payload_mode: demo         # demo: the clip's demo_load_kg x payload_jitter | range: uniform in payload_kg
+  payload_jitter: [0.8, 1.2] # payload_mode demo: factor on the demonstration's load
+  payload_kg: [5.0, 15.0]    # payload_mode range: virtual payload at the hands (constant downward force)
   corridor_width_m: [1.0, 1.6]
   turn_jitter_deg: 5.0       # random change of the corridor's second leg
   ceiling_margin_m: [0.05, 0.15]   # ceiling above the demonstration's peak head height

@@ -1,4 +1,9 @@
-"""How stable is an episode rate (RTO success) against numerically tiny differences?
+"""How stable is an episode rate (RTO success) against small differences in the joint targets?
+
+Two uses: with a tiny ``--eps`` (1e-6 rad) it measures how chaotic outcomes are (how many
+episodes a rate needs); with several larger values (``--eps 0.01 0.02 0.03 0.05``) it measures
+the basin of stability around the reference: how much RTO success survives i.i.d. noise of
+that size on every joint target, about a residual policy's initial exploration.
 
 The physics is chaotic near a fall: a difference of 1e-7 in a joint target can decide whether an
 episode ends in a fall. This replays the ``reference_rollouts`` episodes of a finished run (same
@@ -33,7 +38,8 @@ def _clip_outcomes(args: tuple) -> list[list[bool]]:
     out = []
     for k in range(per_clip):
         rng = np.random.default_rng(episode_seed(seed, row["clip_id"], k))
-        scene = sample_scene(row["category"], reference["qpos"], reference["key_positions"], rng, scene_settings)
+        scene = sample_scene(row["category"], reference["qpos"], reference["key_positions"], rng, scene_settings,
+                             demo_load_kg=float(row.get("demo_load_kg", np.nan)))
         executor = Executor(xml, scene=scene, limits=limits, record=False)
         outcomes = []
         for v in range(variants + 1):  # variant 0: the run itself (no residual)
@@ -47,7 +53,7 @@ def _clip_outcomes(args: tuple) -> list[list[bool]]:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--config", type=Path, default=Path("config/config.yaml"))
-    parser.add_argument("--eps", type=float, default=1e-6, help="residual SD per step (rad)")
+    parser.add_argument("--eps", type=float, nargs="+", default=[1e-6], help="residual SD per step (rad), one or more")
     parser.add_argument("--variants", type=int, default=3)
     parser.add_argument("--target-sd", type=float, default=0.01)
     parser.add_argument("--workers", type=int, default=2)
@@ -59,18 +65,21 @@ def main() -> None:
     scenes = SceneSettings.from_config(config["scenes"])
     limits = SafetyLimits.from_config(config["safety"])
     per_clip = config.get("rto", {}).get("episodes_per_clip", 3)
-    jobs = [(row, f"results/humanoids/{row['subject_id']}.xml", scenes, limits, per_clip, config["seed"], args.eps,
-             args.variants) for row in index.to_dict("records")]
-    mapped = map_isolated(_clip_outcomes, jobs, lambda job: job[0]["clip_id"], args.workers, "replays")
-    outcomes = np.array([o for _, clip in mapped.done for o in clip])  # (episodes, 1 + variants)
-    n = len(outcomes)
-    rates = outcomes.mean(axis=0)
-    flips = float((outcomes[:, 1:] != outcomes[:, :1]).mean())
-    report = {"episodes": n, "eps_rad": args.eps, "success_rate_run": float(rates[0]),
-              "success_rate_variants": rates[1:].round(4).tolist(), "flip_fraction": round(flips, 4),
-              "rate_sd_between_runs": round(float(np.sqrt(flips / n)), 4),
-              "episodes_for_target_sd": int(np.ceil(flips / args.target_sd**2)), "target_sd": args.target_sd}
-    print(json.dumps(report, indent=2))
+    reports = []
+    for eps in args.eps:
+        jobs = [(row, f"results/humanoids/{row['subject_id']}.xml", scenes, limits, per_clip, config["seed"], eps,
+                 args.variants) for row in index.to_dict("records")]
+        mapped = map_isolated(_clip_outcomes, jobs, lambda job: job[0]["clip_id"], args.workers, f"replays {eps:g}")
+        outcomes = np.array([o for _, clip in mapped.done for o in clip])  # (episodes, 1 + variants)
+        n = len(outcomes)
+        rates = outcomes.mean(axis=0)
+        flips = float((outcomes[:, 1:] != outcomes[:, :1]).mean())
+        reports.append({"episodes": n, "eps_rad": eps, "success_rate_run": round(float(rates[0]), 4),
+                        "success_rate_variants": rates[1:].round(4).tolist(),
+                        "kept_of_noise_free": round(float(rates[1:].mean() / max(rates[0], 1e-9)), 3),
+                        "flip_fraction": round(flips, 4), "rate_sd_between_runs": round(float(np.sqrt(flips / n)), 4),
+                        "episodes_for_target_sd": int(np.ceil(flips / args.target_sd**2)), "target_sd": args.target_sd})
+    print(json.dumps(reports, indent=2))
 
 
 if __name__ == "__main__":

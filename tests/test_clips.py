@@ -11,6 +11,7 @@ from conftest import babel_entry, babel_label, smooth_motion
 from ergorl.data.amass import save_amass
 from ergorl.data.babel import subject_id_from_feat_p
 from ergorl.data.clips import ClipSettings, build_clips, load_clip
+from ergorl.errors import DataFormatError
 from ergorl.outputs import PerClipOutputs
 from ergorl.errors import ErgoRLError
 
@@ -63,6 +64,21 @@ def test_build_clips_selects_and_skips(dataset, smpl_dir):
     clip = load_clip(index.path.iloc[0])
     assert clip.joints.shape == (240, 24, 3) and clip.pose_body.shape == (240, 63)
     assert clip.frame_actions.shape == (240,)
+
+
+def test_demonstration_loads_reach_the_index(dataset, smpl_dir):
+    loads = dataset / "loads.tsv"
+    loads.write_text("feat_p\tdemo_load_kg\nDS/DS/s1/bend 01_poses.npz\t12.5\n")
+    index = build_clips(dataset / "amass", dataset / "babel", smpl_dir, PerClipOutputs.under(dataset / "c2"), CATEGORIES,
+                        ClipSettings(stride_frames=30), demo_loads_tsv=loads)
+    by_subject = index.groupby("subject_id").demo_load_kg.first()
+    assert by_subject["DS_s1"] == 12.5 and np.isnan(by_subject["DS_s2"])  # not listed: unknown
+    assert np.isnan(build_clips(dataset / "amass", dataset / "babel", smpl_dir, PerClipOutputs.under(dataset / "c3"),
+                                CATEGORIES, ClipSettings(stride_frames=30)).demo_load_kg).all()
+    (dataset / "bad.tsv").write_text("feat_p\tload\nx\t1\n")
+    with pytest.raises(DataFormatError, match="missing columns"):
+        build_clips(dataset / "amass", dataset / "babel", smpl_dir, PerClipOutputs.under(dataset / "c4"), CATEGORIES,
+                    ClipSettings(), demo_loads_tsv=dataset / "bad.tsv")
 
 
 def test_clip_joints_follow_the_motion(dataset, smpl_dir):

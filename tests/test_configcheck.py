@@ -15,7 +15,10 @@ from test_workflow import REPO
 
 @pytest.fixture
 def config() -> dict:
-    return copy.deepcopy(yaml.safe_load((REPO / "config" / "config.yaml").read_text()))
+    """The default config, with the payload drawn from the range as real (load-free) AMASS needs."""
+    loaded = copy.deepcopy(yaml.safe_load((REPO / "config" / "config.yaml").read_text()))
+    loaded["scenes"]["payload_mode"] = "range"
+    return loaded
 
 
 def test_the_shipped_configs_pass(config):
@@ -55,6 +58,21 @@ def test_missing_babel_files_smpl_and_overrides_are_named(config, tmp_path):
     assert str(error.value).count("\n  - ") == 3  # every problem in one message
 
 
+def test_demo_payloads_need_recorded_loads(config, tmp_path):
+    (tmp_path / "a_poses.npz").write_bytes(b"")
+    (tmp_path / "train.json").write_text("{}")
+    (tmp_path / "val.json").write_text("{}")
+    config["data"].update(amass_root=str(tmp_path), babel_dir=str(tmp_path))
+    config["scenes"]["payload_mode"] = "demo"
+    (problem,) = data_path_problems(config)
+    assert "scenes.payload_mode: demo" in problem and "payload_mode: range" in problem
+    (tmp_path / "loads.tsv").write_text("feat_p\tdemo_load_kg\n")
+    config["data"]["demo_loads_tsv"] = str(tmp_path / "loads.tsv")
+    assert data_path_problems(config) == []
+    config["data"]["demo_loads_tsv"] = str(tmp_path / "none.tsv")
+    assert "data.demo_loads_tsv" in data_path_problems(config)[0]
+
+
 def test_half_given_data_paths(config, tmp_path):
     config["data"]["amass_root"] = str(tmp_path)
     assert any("data.babel_dir is null" in p for p in data_path_problems(config))
@@ -63,6 +81,7 @@ def test_half_given_data_paths(config, tmp_path):
 @pytest.mark.parametrize("key, value, needle", [
     (("scenes", "payload_kg"), [15.0, 5.0], "scenes.payload_kg: [15.0, 5.0] has low > high; write it as [5.0, 15.0]"),
     (("embedded", "duration_s"), [20.0, 14.0], "embedded.duration_s"),
+    (("scenes", "payload_jitter"), [1.2, 0.8], "scenes.payload_jitter"),
     (("risk", "windows", "episode_steps"), 16, "risk.windows.episode_steps (16) < risk.window_frames (32)"),
     (("risk", "teacher", "ddim_steps"), 200, "ddim_steps (200) > risk.teacher.diffusion_steps (100)"),
     (("safety", "lumbar_action_limit_n"), 7000.0, "lumbar_action_limit_n (7000.0) > safety.lumbar_limit_n"),

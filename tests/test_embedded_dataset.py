@@ -20,7 +20,7 @@ SETTINGS = EmbeddedSettings(n_subjects=5, duration_s=(8.5, 9.0), source_fps=(120
 def embedded(smpl_dir, tmp_path_factory):
     root = tmp_path_factory.mktemp("embedded")
     manifest = write_embedded_dataset(root / "amass", root / "babel", root / "overrides.tsv", root / "manifest.tsv",
-                                      smpl_dir, SETTINGS, seed=3)
+                                      root / "demo_loads.tsv", smpl_dir, SETTINGS, seed=3)
     return root, manifest
 
 
@@ -81,10 +81,20 @@ def test_subjects_are_diverse(embedded, smpl_dir):
 def test_same_seed_same_files(embedded, smpl_dir, tmp_path):
     root, manifest = embedded
     again = write_embedded_dataset(tmp_path / "amass", tmp_path / "babel", tmp_path / "o.tsv", tmp_path / "m.tsv",
-                                   smpl_dir, SETTINGS, seed=3)
+                                   tmp_path / "l.tsv", smpl_dir, SETTINGS, seed=3)
     pd.testing.assert_frame_equal(manifest, again)
     digest = lambda p: hashlib.sha256(p.read_bytes()).hexdigest()  # noqa: E731
     assert digest(root / "babel/train.json") == digest(tmp_path / "babel/train.json")
     first = manifest.stored_path.iloc[0]
     with np.load(root / "amass" / first) as a, np.load(tmp_path / "amass" / first) as b:
         np.testing.assert_array_equal(a["poses"], b["poses"])
+
+
+def test_task_sequences_carry_a_demonstration_load(embedded):
+    root, manifest = embedded
+    loads = pd.read_csv(root / "demo_loads.tsv", sep="\t")
+    assert list(loads.columns) == ["feat_p", "demo_load_kg"] and len(loads) == len(manifest)
+    tasks = ~manifest.activity.isin(["wave", "jump", "sit_down"])
+    assert manifest.loc[tasks, "demo_load_kg"].between(*SETTINGS.demo_load_kg).all()
+    assert (manifest.loc[~tasks, "demo_load_kg"] == 0).all()
+    assert manifest.loc[tasks, "demo_load_kg"].nunique() > 1

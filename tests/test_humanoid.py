@@ -87,7 +87,7 @@ def test_ranges_and_ctrlrange_match_the_table(reference):
 
 
 def test_pd_is_position_kp_with_joint_damping():
-    m = H.build_humanoid(None, stiffness=1.0, damping=1.0).compile()  # the plain base set
+    m = H.build_humanoid(None, stiffness=1.0, damping=1.0, armature_floor=0.0).compile()  # the plain base set
     for i, name in enumerate(T.JOINT_NAMES):
         group = next(g for g in ASE_GAINS if g in name)
         gains = ASE_GAINS[group]
@@ -295,8 +295,8 @@ def test_random_targets_do_not_diverge(subjects, which):
 
 
 def test_stiffness_and_damping_multiply_servo_gains_not_torque_limits():
-    base = H.build_humanoid(None, stiffness=1.0, damping=1.0).compile()
-    stiff = H.build_humanoid(None, stiffness=3.0, damping=0.5).compile()
+    base = H.build_humanoid(None, stiffness=1.0, damping=1.0, armature_floor=0.0).compile()
+    stiff = H.build_humanoid(None, stiffness=3.0, damping=0.5, armature_floor=0.0).compile()
     a, j = base.actuator("right_knee").id, base.joint("right_knee").id
     assert stiff.actuator_gainprm[a, 0] == pytest.approx(3 * base.actuator_gainprm[a, 0])
     assert stiff.dof_damping[base.jnt_dofadr[j]] == pytest.approx(0.5 * base.dof_damping[base.jnt_dofadr[j]])
@@ -319,3 +319,19 @@ def test_default_damping_lets_joints_move_at_human_speeds():
     dofs = m.jnt_dofadr[m.actuator_trnid[:, 0]]
     caps = m.actuator_forcerange[:, 1] / m.dof_damping[dofs]
     assert caps.min() >= 2.0 - 1e-9 and np.median(caps) > 2.2
+
+
+def test_armature_floor_keeps_every_explicit_servo_stable():
+    """kp h^2 / armature <= 1 / floor on every hinge (the ankles were 2.6-2.8 without it)."""
+    h = 1.0 / 120.0
+    floored = H.build_humanoid(H.synthetic_subject(1.75, 75.0, "male")).compile()
+    plain = H.build_humanoid(H.synthetic_subject(1.75, 75.0, "male"), armature_floor=0.0).compile()
+    for i, name in enumerate(T.JOINT_NAMES):
+        dof = floored.joint(name).dofadr[0]
+        kp = floored.actuator_gainprm[i, 0]
+        assert kp * h**2 / floored.dof_armature[dof] <= 0.5 + 1e-12
+        assert floored.dof_armature[dof] == pytest.approx(max(plain.dof_armature[dof], 2.0 * kp * h**2))
+    ankle = plain.joint("right_ankle_x").dofadr[0]
+    assert plain.actuator_gainprm[T.JOINT_NAMES.index("right_ankle_x"), 0] * h**2 / plain.dof_armature[ankle] > 1.0
+    with pytest.raises(Exception, match="armature_floor"):
+        H.build_humanoid(None, armature_floor=-1.0)

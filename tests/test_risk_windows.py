@@ -47,7 +47,7 @@ def dataset(tmp_path_factory):
     rows.append({"clip_id": "c_broken", "subject_id": "S1", "category": "stoop_bend", "split": "train",
                  "path": str(d / "missing.npz")})
     index, subjects = pd.DataFrame(rows), pd.DataFrame([subject])
-    settings = SceneSettings(payload_kg=(2.0, 4.0))
+    settings = SceneSettings(payload_mode="range", payload_kg=(2.0, 4.0))
     summary = build_windows(index, subjects, d / "humanoids", d / "w.npz", SETTINGS, SPEC, settings, SafetyLimits(), seed=3)
     again = build_windows(index, subjects, d / "humanoids", d / "w2.npz", SETTINGS, SPEC, settings, SafetyLimits(), seed=3)
     return d, summary, again

@@ -37,7 +37,7 @@ def test_scene_kind_follows_travel_and_turn():
 @pytest.mark.parametrize("travel, turn", [(0.0, 0.0), (3.0, 0.0), (3.0, 90.0)])
 def test_scenes_are_seeded_within_the_configured_ranges_and_fit_the_demonstration(travel, turn):
     qpos, keys = reference(travel, turn)
-    settings = SceneSettings(payload_kg=(5.0, 6.0))
+    settings = SceneSettings(payload_mode="range", payload_kg=(5.0, 6.0))
     a = sample_scene("reach", qpos, keys, np.random.default_rng(3), settings)
     b = sample_scene("reach", qpos, keys, np.random.default_rng(3), settings)
     assert a.record() == b.record() and 5.0 <= a.payload_kg <= 6.0
@@ -52,7 +52,7 @@ def test_scenes_are_seeded_within_the_configured_ranges_and_fit_the_demonstratio
 
 def test_task_metrics_goal_and_clearance():
     qpos, keys = reference()
-    scene = sample_scene("reach", qpos, keys, np.random.default_rng(0))
+    scene = sample_scene("reach", qpos, keys, np.random.default_rng(0), SceneSettings(), demo_load_kg=10.0)
     at_goal = keys.copy()
     at_goal[-1, KEY_SITE_INDEX[HAND_BODIES[0]]] = scene.goal
     metrics = task_metrics(scene, at_goal, qpos[:, :2], qpos[-1, :2])
@@ -60,10 +60,28 @@ def test_task_metrics_goal_and_clearance():
     far = keys + [0.0, 0.0, 2.0]
     assert task_metrics(scene, far, qpos[:, :2], qpos[-1, :2])["goal_error_m"] > 1.0
     walk_q, walk_keys = reference(3.0)
-    tunnel = sample_scene("turning_locomotion", walk_q, walk_keys, np.random.default_rng(0))
+    tunnel = sample_scene("turning_locomotion", walk_q, walk_keys, np.random.default_rng(0), SceneSettings(), 5.0)
     ducking_not = walk_keys.copy()
     ducking_not[:, KEY_SITE_INDEX["head"], 2] = tunnel.params["ceiling_height_m"]  # head hits the ceiling
     inside = (walk_keys[:, 0, 0] >= tunnel.params["passage_start_x"]) & (walk_keys[:, 0, 0] <= tunnel.params["passage_end_x"])
     metrics = task_metrics(tunnel, ducking_not, walk_q[:, :2], walk_q[-1, :2])
     assert metrics["clearance_violations"] == int(inside.sum()) > 0
     assert metrics["goal_error_m"] == pytest.approx(0.0)  # ended where the demonstration ends
+
+
+def test_payload_follows_the_demonstration_or_the_range():
+    qpos, keys = reference()
+    demo = SceneSettings(payload_jitter=(0.8, 1.2))
+    loads = [sample_scene("reach", qpos, keys, np.random.default_rng(s), demo, demo_load_kg=10.0).payload_kg
+             for s in range(50)]
+    assert 8.0 <= min(loads) and max(loads) <= 12.0 and np.std(loads) > 0.5
+    ranged = SceneSettings(payload_mode="range", payload_kg=(5.0, 6.0))
+    assert 5.0 <= sample_scene("reach", qpos, keys, np.random.default_rng(0), ranged, demo_load_kg=40.0).payload_kg <= 6.0
+    # one draw either way, so the rest of the scene is the same random stream
+    a = sample_scene("reach", qpos, keys, np.random.default_rng(1), demo, demo_load_kg=10.0)
+    b = sample_scene("reach", qpos, keys, np.random.default_rng(1), ranged)
+    assert a.params == b.params
+    with pytest.raises(ValueError, match="payload_mode: range"):
+        sample_scene("reach", qpos, keys, np.random.default_rng(0), demo)  # no load known
+    with pytest.raises(ValueError, match="payload_mode"):
+        SceneSettings(payload_mode="heavy")

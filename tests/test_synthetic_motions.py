@@ -272,6 +272,37 @@ def test_com_over_the_support_polygon_when_quasi_static(activity, fps, scale):
     assert margin.min() > MIN_COM_MARGIN_M, f"COM {1e3 * margin.min():.0f} mm from the support edge"
 
 
+@pytest.mark.parametrize("activity", ["stoop_pick", "squat_pick", "forward_reach", "overhead_work"])
+def test_a_carried_load_is_counterbalanced_when_quasi_static(activity):
+    """With 15 kg in the hands of a 70 kg worker the loaded COM stays over the support, as the
+    unloaded COM does without load, and the body leans back against the load."""
+    from ergorl.embedded.solver import loaded_center_of_mass
+
+    fraction = 15.0 / 70.0
+    loaded = mo.generate_sequence(activity, rest_skeleton(1.0), HABITS, 60.0, DURATION_S, np.random.default_rng(0),
+                                  load_fraction=fraction)
+    free, free_joints, _ = generated(activity, 60.0, 1.0)
+    joints = kin.forward_kinematics(rest_skeleton(1.0), loaded.root_orient, loaded.pose_body, loaded.trans)
+    rotations = kin.global_joint_rotations(loaded.root_orient, loaded.pose_body)
+    quasi = loaded.quasi_static
+    footprint = balance.Footprint.from_rest(rest_skeleton(1.0))
+    corners = np.concatenate([
+        balance.foot_corners(joints[quasi, J[f"{s}_ankle"]], joints[quasi, J[f"{s}_foot"]],
+                             rotations[quasi, J[f"{s}_ankle"]], footprint)
+        for s in kin.SIDES], axis=1)
+    com = loaded_center_of_mass(joints[quasi], fraction)
+    assert balance.support_margin(com[:, :2], corners).min() > MIN_COM_MARGIN_M
+    assert np.array_equal(quasi, free.quasi_static)  # same plan and timing, only the lean differs
+    hands = joints[quasi][:, [J["left_hand"], J["right_hand"]]].mean(axis=1)
+    free_hands = free_joints[quasi][:, [J["left_hand"], J["right_hand"]]].mean(axis=1)
+    lean = np.linalg.norm(hands[:, :2] - balance.center_of_mass(joints[quasi])[:, :2], axis=1)
+    free_lean = np.linalg.norm(free_hands[:, :2] - balance.center_of_mass(free_joints[quasi])[:, :2], axis=1)
+    reaching = free_lean > 0.2  # frames with the hands well ahead of the body
+    assert reaching.any()
+    back = np.mean(lean[reaching] - free_lean[reaching])  # the body leans back from the load
+    assert back > (0.0 if activity == "overhead_work" else 0.01)  # overhead: the load is above, little lean
+
+
 def hip_flexion(joints: np.ndarray, rotations: np.ndarray, side: str) -> np.ndarray:
     """Sagittal angle of the thigh in the pelvis frame (flexion > 0)."""
     thigh_world = joints[:, J[f"{side}_knee"]] - joints[:, J[f"{side}_hip"]]

@@ -19,7 +19,7 @@ SMPL_MODEL_FILE = "SMPL_NEUTRAL.pkl"
 AMASS_SUFFIXES = ("_poses.npz", "_stageii.npz")
 # Ranges given as [low, high] lists, by their dotted config key.
 RANGE_KEYS: tuple[str, ...] = (
-    "embedded.duration_s", "scenes.payload_kg", "scenes.corridor_width_m", "scenes.ceiling_margin_m",
+    "embedded.duration_s", "embedded.demo_load_kg", "scenes.payload_kg", "scenes.payload_jitter", "scenes.corridor_width_m", "scenes.ceiling_margin_m",
     "scenes.goal_radius_m",
 )
 
@@ -70,6 +70,13 @@ def data_path_problems(config: Mapping[str, Any]) -> list[str]:
             problems.append(f"body_model.smpl_dir: {model} not found; put SMPL_NEUTRAL.pkl (and SMPL_MALE.pkl / "
                             "SMPL_FEMALE.pkl) from https://smpl.is.tue.mpg.de there, or set it to null for the "
                             "embedded stand-in")
+    loads = data.get("demo_loads_tsv")
+    if loads and not Path(loads).is_file():
+        problems.append(f"data.demo_loads_tsv: {loads} not found; give an existing TSV (columns feat_p, demo_load_kg) "
+                        "or null")
+    if amass_root and not loads and _get(config, "scenes.payload_mode") == "demo":
+        problems.append("scenes.payload_mode: demo needs the load of each recording, and AMASS records none: set "
+                        "scenes.payload_mode: range (payloads from scenes.payload_kg) or give data.demo_loads_tsv")
     overrides = _get(config, "subjects.overrides_tsv")
     if overrides and not Path(overrides).is_file():
         problems.append(f"subjects.overrides_tsv: {overrides} not found; give an existing TSV "

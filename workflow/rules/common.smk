@@ -47,6 +47,13 @@ def babel_files():
     return [f"{babel_dir()}/{split}.json" for split in config["data"]["splits"]]
 
 
+def demo_loads():
+    """The table of the load carried in each recording: configured, generated (embedded) or none."""
+    if config["data"]["demo_loads_tsv"]:
+        return config["data"]["demo_loads_tsv"]
+    return f"{EMBEDDED}/demo_loads.tsv" if USE_EMBEDDED_DATA else []
+
+
 def subject_overrides():
     if config["subjects"]["overrides_tsv"]:
         return config["subjects"]["overrides_tsv"]

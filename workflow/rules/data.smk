@@ -36,6 +36,7 @@ if USE_EMBEDDED_DATA:
             babel=expand(f"{EMBEDDED}/babel/{{split}}.json", split=["train", "val"]),
             overrides=f"{EMBEDDED}/subject_overrides.tsv",
             manifest=f"{EMBEDDED}/manifest.tsv",
+            demo_loads=f"{EMBEDDED}/demo_loads.tsv",
         params:
             smpl_dir=smpl_dir(),
             babel_dir=f"{EMBEDDED}/babel",
@@ -58,6 +59,7 @@ rule clips:
         amass=amass_root(),
         babel=babel_files(),
         smpl=smpl_model_files(),
+        demo_loads=demo_loads(),
         code=code_inputs("clips"),
     output:
         index="results/clips/index.parquet",
@@ -66,6 +68,7 @@ rule clips:
     params:
         # the configured sources themselves: switching datasets reruns this rule and all after it
         amass_root=amass_root(),
+        demo_loads=demo_loads(),
         smpl_dir=smpl_dir(),
         babel_dir=babel_dir(),
         splits=config["data"]["splits"],

@@ -23,6 +23,7 @@ properties:
     properties:
       amass_root: {type: ["string", "null"], default: null}
       babel_dir: {type: ["string", "null"], default: null}
+      demo_loads_tsv: {type: ["string", "null"], default: null}
       splits:
         type: array
         items: {enum: [train, val]}
@@ -55,6 +56,7 @@ properties:
         default: [120.0, 100.0, 60.0, 59.94, 250.0]
       smplx_fraction: {type: number, minimum: 0, maximum: 1, default: 0.35}
       val_fraction: {type: number, minimum: 0, maximum: 1, default: 0.2}
+      demo_load_kg: {$ref: "#/definitions/range", default: [5.0, 15.0]}
   clips:
     type: object
     additionalProperties: false
@@ -92,11 +94,14 @@ properties:
       gains: {enum: [ase, isaacgymenvs], default: ase}
       stiffness: {type: number, exclusiveMinimum: 0, default: 3.0}
       damping: {type: number, exclusiveMinimum: 0, default: 1.0}
+      armature_floor: {type: number, minimum: 0, default: 2.0}
   scenes:
     type: object
     additionalProperties: false
     default: {}
     properties:
+      payload_mode: {enum: [demo, range], default: demo}
+      payload_jitter: {$ref: "#/definitions/range", default: [0.8, 1.2]}
       payload_kg: {$ref: "#/definitions/range", default: [5.0, 15.0]}
       corridor_width_m: {$ref: "#/definitions/range", default: [1.0, 1.6]}
       turn_jitter_deg: {type: number, minimum: 0, default: 5.0}

@@ -11,6 +11,7 @@ with workflow_job(snakemake.log[0], snakemake.threads):
         outputs=PerClipOutputs(index=snakemake.output.index, skipped=snakemake.output.skipped,
                             data_dir=snakemake.output.data),
         categories_spec=snakemake.params.categories,
+        demo_loads_tsv=snakemake.params.demo_loads or None,
         settings=ClipSettings(**snakemake.params.clips),
         splits=tuple(snakemake.params.splits),
     )

@@ -8,6 +8,7 @@ with workflow_job(snakemake.log[0], snakemake.threads):
         babel_dir=snakemake.params.babel_dir,
         overrides_tsv=snakemake.output.overrides,
         manifest_tsv=snakemake.output.manifest,
+        demo_loads_tsv=snakemake.output.demo_loads,
         smpl_dir=snakemake.params.smpl_dir,
         settings=EmbeddedSettings.from_config(snakemake.params.embedded),
         seed=snakemake.params.seed,

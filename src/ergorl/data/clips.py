@@ -75,11 +75,15 @@ def build_clips(
     categories_spec: dict,
     settings: ClipSettings,
     splits: tuple[str, ...] = ("train", "val"),
+    demo_loads_tsv: str | Path | None = None,
 ) -> pd.DataFrame:
     """Select, resample and segment clips; write the index, the skipped entries and one npz per clip.
 
+    ``demo_loads_tsv`` (optional, columns ``feat_p``, ``demo_load_kg``) gives the load carried in
+    each recording; the index's ``demo_load_kg`` is NaN for sequences it does not list.
     Returns the index. Raises :class:`ErgoRLError` only when no valid clip remains.
     """
+    loads = read_demo_loads(demo_loads_tsv) if demo_loads_tsv else {}
     data_dir = Path(outputs.data_dir)
     data_dir.mkdir(parents=True, exist_ok=True)
     Path(outputs.index).parent.mkdir(parents=True, exist_ok=True)
@@ -95,6 +99,8 @@ def build_clips(
             log.warning("skipping sequence %s: %s", seq.sid, exc)
             skipped.append(Skipped(seq.sid, seq.feat_p, "load", str(exc)))
     index = pd.DataFrame(rows)
+    if not index.empty:
+        index["demo_load_kg"] = index["source"].map(loads).astype(float)
     pd.DataFrame([asdict(s) for s in skipped], columns=SKIPPED_COLUMNS).to_csv(outputs.skipped, sep="\t", index=False)
     if index.empty:
         raise ErgoRLError(
@@ -147,6 +153,27 @@ def _clips_of_sequence(seq, amass_root, models, categories, settings, data_dir, 
             "source_fps": motion.fps, "babel_sid": seq.sid, "amass_path": str(path), "path": str(clip_path),
         })
     return rows
+
+
+DEMO_LOAD_COLUMNS = ("feat_p", "demo_load_kg")
+
+
+def read_demo_loads(path: str | Path) -> dict[str, float]:
+    """``feat_p`` -> load (kg) carried in that recording, from a TSV with columns feat_p, demo_load_kg."""
+    path = Path(path)
+    try:
+        table = pd.read_csv(path, sep="\t")
+    except (OSError, ValueError, pd.errors.ParserError) as exc:
+        raise DataFormatError(path, f"not a readable TSV ({exc})", "give a tab-separated file with columns feat_p, "
+                              "demo_load_kg (data.demo_loads_tsv)") from exc
+    missing = [c for c in DEMO_LOAD_COLUMNS if c not in table.columns]
+    if missing:
+        raise DataFormatError(path, f"missing columns {missing}", "the columns are feat_p and demo_load_kg")
+    loads = pd.to_numeric(table["demo_load_kg"], errors="coerce")
+    bad = table.loc[loads.isna() | (loads < 0), "feat_p"].tolist()
+    if bad:
+        raise DataFormatError(path, f"demo_load_kg is not a load >= 0 kg for {bad[:3]}", "write a number of kg per row")
+    return dict(zip(table["feat_p"].astype(str), loads.astype(float)))
 
 
 @dataclass

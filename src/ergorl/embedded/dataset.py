@@ -81,10 +81,12 @@ class EmbeddedSettings:
     source_fps: tuple[float, ...] = (120.0, 100.0, 60.0, 59.94, 250.0)
     smplx_fraction: float = 0.35
     val_fraction: float = 0.2
+    demo_load_kg: tuple[float, float] = (5.0, 15.0)  # load a worker carries in a task demonstration
 
     @classmethod
     def from_config(cls, cfg: dict) -> "EmbeddedSettings":
-        return cls(**{**cfg, "duration_s": tuple(cfg["duration_s"]), "source_fps": tuple(cfg["source_fps"])})
+        return cls(**{**cfg, "duration_s": tuple(cfg["duration_s"]), "source_fps": tuple(cfg["source_fps"]),
+                      "demo_load_kg": tuple(cfg["demo_load_kg"])})
 
 
 @dataclass(frozen=True)
@@ -194,10 +196,26 @@ def _activities_of(settings: EmbeddedSettings, rng: np.random.Generator) -> list
     return acts + [str(d) for d in rng.choice(DISTRACTORS, settings.distractors_per_subject)]
 
 
+LOAD_STREAM = 3  # the demonstration load's own random stream: the motions' draws stay as they were
+
+
+def demo_load_kg(activity: str, settings: EmbeddedSettings, rng: np.random.Generator) -> float:
+    """The load (kg) a sequence's worker carries: uniform in the configured range for a task, 0 for
+    a distractor (waving, jumping, sitting down carry nothing)."""
+    if activity in DISTRACTORS:
+        return 0.0
+    return round(float(rng.uniform(*settings.demo_load_kg)), 2)
+
+
 def write_embedded_dataset(amass_root: str | Path, babel_dir: str | Path, overrides_tsv: str | Path,
-                           manifest_tsv: str | Path, smpl_dir: str | Path, settings: EmbeddedSettings,
-                           seed: int) -> pd.DataFrame:
-    """Generate the stand-in dataset; returns the manifest (one row per sequence)."""
+                           manifest_tsv: str | Path, demo_loads_tsv: str | Path, smpl_dir: str | Path,
+                           settings: EmbeddedSettings, seed: int) -> pd.DataFrame:
+    """Generate the stand-in dataset; returns the manifest (one row per sequence).
+
+    Every task sequence carries a demonstration load at the hands, drawn per sequence from
+    ``settings.demo_load_kg`` (distractors carry none) and counterbalanced by the motion; the loads
+    go to the manifest and to ``demo_loads_tsv`` (``feat_p``, ``demo_load_kg``), the optional table
+    the clips rule reads for any dataset (AMASS itself records no load)."""
     amass_root, babel_dir = Path(amass_root), Path(babel_dir)
     babel_dir.mkdir(parents=True, exist_ok=True)
     rng = np.random.default_rng(seed)
@@ -212,7 +230,9 @@ def write_embedded_dataset(amass_root: str | Path, babel_dir: str | Path, overri
         flavour = "smplx" if seq_rng.random() < settings.smplx_fraction else "smplh"
         duration = float(seq_rng.uniform(*settings.duration_s))
         rest = models.rest_body(subject.betas, subject.gender)
-        motion = generate_sequence(activity, rest.joints, subject.habits, fps, duration, seq_rng)
+        load_kg = demo_load_kg(activity, settings, np.random.default_rng([seed, sid, LOAD_STREAM]))
+        motion = generate_sequence(activity, rest.joints, subject.habits, fps, duration, seq_rng,
+                                   load_fraction=load_kg / (subject.bmi * rest.stature_m**2))
         name = f"{subject.name} {activity.replace('_', ' ')} {k + 1:02d}_poses.npz"
         feat_p = f"{subject.dataset}/{subject.dataset}/{subject.name}/{name}"
         path = stored_path(feat_p, flavour)
@@ -223,7 +243,8 @@ def write_embedded_dataset(amass_root: str | Path, babel_dir: str | Path, overri
         babel[split][str(sid)] = babel_entry(sid, feat_p, activity, motion, frame_level, seq_rng)
         manifest.append({"sid": sid, "subject_id": subject.subject_id, "activity": activity, "feat_p": feat_p,
                          "stored_path": path, "flavour": flavour, "fps": fps, "n_frames": motion.trans.shape[0],
-                         "split": split, "frame_labels": frame_level, **asdict(subject.habits)})
+                         "split": split, "frame_labels": frame_level, "demo_load_kg": load_kg,
+                         **asdict(subject.habits)})
     for subject in subjects:
         stature = models.rest_body(subject.betas, subject.gender).stature_m
         mass = subject.bmi * stature**2
@@ -241,6 +262,7 @@ def write_embedded_dataset(amass_root: str | Path, babel_dir: str | Path, overri
     pd.DataFrame(overrides).to_csv(overrides_tsv, sep="\t", index=False)
     table = pd.DataFrame(manifest)
     table.to_csv(manifest_tsv, sep="\t", index=False)
+    table[["feat_p", "demo_load_kg"]].to_csv(demo_loads_tsv, sep="\t", index=False)
     log.info("embedded dataset: %d subjects, %d sequences (%d SMPL-X), %d train / %d val",
              len(subjects), len(table), (table.flavour == "smplx").sum(), len(babel["train"]), len(babel["val"]))
     return table

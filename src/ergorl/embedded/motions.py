@@ -116,12 +116,14 @@ def _check_contacts(activity: str, plan: BodyPlan, state: PoseState) -> None:
 
 
 def generate_sequence(activity: str, rest_joints: np.ndarray, habits: SubjectHabits, fps: float,
-                      duration_s: float, rng: np.random.Generator) -> GeneratedMotion:
+                      duration_s: float, rng: np.random.Generator, load_fraction: float = 0.0) -> GeneratedMotion:
     """Generate one sequence of ``activity`` (an ACTIVITY or a DISTRACTOR) for one subject.
 
     ``rest_joints`` (24, 3) is the subject's rest skeleton in the canonical frame; all distances
     derive from it and from ``habits``. The motion is sampled at ``t = n / fps`` for
-    ``n < round(duration_s * fps)``; the same ``rng`` state gives the same motion.
+    ``n < round(duration_s * fps)``; the same ``rng`` state gives the same motion. A demonstration
+    load at the hands (``load_fraction`` = load / body mass) is counterbalanced wherever the plan
+    balances (quasi-static phases); it draws nothing from ``rng``.
     """
     if activity not in _PLANNERS:
         raise ValueError(f"unknown activity {activity!r}; expected one of {ACTIVITIES + DISTRACTORS}")
@@ -134,7 +136,7 @@ def generate_sequence(activity: str, rest_joints: np.ndarray, habits: SubjectHab
     t = np.arange(n) / fps
     total = n / fps
     planned = _PLANNERS[activity](metrics, habits, rng, t, total)
-    state = solve_body_plan(metrics, planned.plan)
+    state = solve_body_plan(metrics, planned.plan, load_fraction)
     _check_contacts(activity, planned.plan, state)
     root_orient, pose_body = _to_amass(state)
     plan = planned.plan

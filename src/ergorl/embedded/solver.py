@@ -2,7 +2,9 @@
 
 :func:`solve_body_plan` turns a :class:`~ergorl.embedded.plan.BodyPlan` into local joint
 rotations, ``trans`` and world joints (:class:`PoseState`), shifting the pelvis where the plan
-asks for balance so that the whole-body centre of mass lies over the centre of the support.
+asks for balance so that the centre of mass of the body and the load it carries at the hands
+(``load_fraction`` = load / body mass, split over both hands as the simulated payload is) lies
+over the centre of the support: a worker holding a load counterbalances it.
 """
 
 from __future__ import annotations
@@ -34,7 +36,7 @@ class PoseState:
     local_rotations: np.ndarray  # (N, 24, 3, 3)
     trans: np.ndarray  # (N, 3)
     joints: np.ndarray  # (N, 24, 3)
-    com: np.ndarray  # (N, 3)
+    com: np.ndarray  # (N, 3) of the body and the carried load
     leg_residual: np.ndarray  # (N, 2)
     arm_residual: np.ndarray  # (N, 2)
 
@@ -94,8 +96,15 @@ def _set_trunk(local: np.ndarray, plan: BodyPlan) -> None:
     local[:, j["right_collar"]] = kin.rot_z(-plan.collar[:, RIGHT])
 
 
+def loaded_center_of_mass(joints: np.ndarray, load_fraction: float) -> np.ndarray:
+    """(N, 3) centre of mass of the body (joints (N, 24, 3)) and a load of ``load_fraction`` x the
+    body mass held half in each hand."""
+    hands = joints[:, [kin.JOINT_INDEX["left_hand"], kin.JOINT_INDEX["right_hand"]]].mean(axis=1)
+    return (balance.center_of_mass(joints) + load_fraction * hands) / (1.0 + load_fraction)
+
+
 def _pose_for_pelvis(metrics: BodyMetrics, plan: BodyPlan, xy: np.ndarray, pelvis_rotation: np.ndarray,
-                     ankles: np.ndarray, foot_rotations: np.ndarray) -> PoseState:
+                     ankles: np.ndarray, foot_rotations: np.ndarray, load_fraction: float) -> PoseState:
     """Solve legs and arms for a given horizontal pelvis position."""
     skel, j = metrics.skeleton, kin.JOINT_INDEX
     n = plan.n_frames
@@ -122,7 +131,7 @@ def _pose_for_pelvis(metrics: BodyMetrics, plan: BodyPlan, xy: np.ndarray, pelvi
         local[:, j[f"{side}_elbow"]] = arm.elbow_rotation
         arm_residual[:, s] = arm.residual
     joints, _ = skel.forward_kinematics(local, trans)
-    return PoseState(local, trans, joints, balance.center_of_mass(joints), leg_residual, arm_residual)
+    return PoseState(local, trans, joints, loaded_center_of_mass(joints, load_fraction), leg_residual, arm_residual)
 
 
 def support_centre(metrics: BodyMetrics, feet: FootTracks) -> np.ndarray:
@@ -134,8 +143,9 @@ def support_centre(metrics: BodyMetrics, feet: FootTracks) -> np.ndarray:
     return (centres[0] + centres[1]) / 2.0
 
 
-def solve_body_plan(metrics: BodyMetrics, plan: BodyPlan) -> PoseState:
-    """IK for every frame; where ``balance`` > 0 the pelvis shifts to bring the COM over the feet.
+def solve_body_plan(metrics: BodyMetrics, plan: BodyPlan, load_fraction: float = 0.0) -> PoseState:
+    """IK for every frame; where ``balance`` > 0 the pelvis shifts to bring the COM of body and
+    load (``load_fraction`` of the body mass at the hands; 0: no load) over the feet.
 
     The shift that balances fully is found by fixed-point iteration (the COM follows the pelvis
     with a gain just below one), then applied in proportion to ``balance``.
@@ -151,11 +161,11 @@ def solve_body_plan(metrics: BodyMetrics, plan: BodyPlan) -> PoseState:
         shift = np.zeros((active.size, 2))
         for _ in range(BALANCE_MAX_ITERATIONS):
             state = _pose_for_pelvis(metrics, sub, sub.pelvis_xy + shift, pelvis_rotation[active],
-                                     ankles[active], foot_rotations[active])
+                                     ankles[active], foot_rotations[active], load_fraction)
             error = target - state.com[:, :2]
             if np.max(np.abs(error)) < BALANCE_TOLERANCE:
                 break
             shift += BALANCE_GAIN * error
         offset[active] = shift
     xy = plan.pelvis_xy + plan.balance[:, None] * offset
-    return _pose_for_pelvis(metrics, plan, xy, pelvis_rotation, ankles, foot_rotations)
+    return _pose_for_pelvis(metrics, plan, xy, pelvis_rotation, ankles, foot_rotations, load_fraction)

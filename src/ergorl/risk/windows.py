@@ -145,7 +145,9 @@ def _clip_windows(args: tuple) -> tuple[list[dict], list[str]]:
     row, subject, model_xml, settings, spec, scene_settings, limits, seed = args
     reference = dict(np.load(row["path"]))
     rng = np.random.default_rng(episode_seed(seed, row["clip_id"], WINDOW_STREAM))
-    scene = sample_scene(row["category"], reference["qpos"], reference["key_positions"], rng, scene_settings)
+    demo_load = float(row.get("demo_load_kg", np.nan))
+    scene = sample_scene(row["category"], reference["qpos"], reference["key_positions"], rng, scene_settings,
+                         demo_load_kg=demo_load)
     executor = Executor(model_xml, scene=scene, limits=collection_limits(limits), record=False)
     index = BodyIndex.of(executor.model)
     static = reference_static_support(executor.model, reference)
@@ -154,7 +156,7 @@ def _clip_windows(args: tuple) -> tuple[list[dict], list[str]]:
     out, short = [], []  # short: termination reasons of episodes too short for one window
     for episode in range(settings.episodes_per_clip):
         start = int(rng.integers(0, max(1, n_ref - steps - 1)))
-        payload_kg = float(rng.uniform(*scene_settings.payload_kg))
+        payload_kg = scene_settings.draw_payload(rng, demo_load)
         frames = np.minimum(np.arange(start + 1, start + steps + 1), n_ref - 1)
         residual = smooth_residuals(rng, steps, nu, settings.residual_scale_rad, settings.residual_knot_s)
         targets = reference["qpos"][frames, HINGE_QPOS] + residual

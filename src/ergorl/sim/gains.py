@@ -54,6 +54,11 @@ class JointGains:
         return JointGains(kp=self.kp * factor, kd=self.kd * damping, armature=self.armature * factor,
                           torque_limit=self.torque_limit)
 
+    def with_armature_floor(self, floor: float, timestep_s: float) -> "JointGains":
+        """Armature raised to at least ``floor * kp * timestep_s**2`` (``floor`` 0: unchanged)."""
+        return JointGains(kp=self.kp, kd=self.kd, armature=max(self.armature, floor * self.kp * timestep_s**2),
+                          torque_limit=self.torque_limit)
+
     def scaled(self, scale: "GainScale") -> "JointGains":
         """These gains scaled to another body."""
         return JointGains(kp=self.kp * scale.kp, kd=self.kd * scale.kd,
@@ -93,6 +98,14 @@ DEFAULT_GAIN_SET = "ase"
 # cap torque_limit / kd of the unclamped joint damping is then 2-5 rad/s (0.7-1.7 at kd x 3).
 DEFAULT_STIFFNESS = 3.0
 DEFAULT_DAMPING = 1.0
+# MuJoCo applies a position actuator's kp explicitly (implicitfast treats only velocity terms
+# implicitly; PhysX solves the whole drive implicitly), so a servo is stable at step h only while
+# kp h^2 / M stays well below 1, M the joint's inertia. The light foot made the ankles 2.6-2.8:
+# their soles rocked and chattered on the floor and the body hopped off stiff ankles under the
+# slightest target noise. The armature is floored at this multiple of kp h^2 (kp h^2 / M <= 0.5);
+# it is a numerical device for the explicit servo at 1/120 s, not a rotor: with a foot planted the
+# body's inertia about the ankle is ~50 kg m^2, so balance and tracking are unchanged. README, "Gains".
+DEFAULT_ARMATURE_FLOOR = 2.0
 
 # Strength index (1.0 = reference male of 75 kg) follows ergorl.body.norms: sex factor times
 # (mass / 75 kg)^(2/3) (muscle cross-section ~ mass^(2/3)). The reference body (48.9 kg, a male

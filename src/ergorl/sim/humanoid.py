@@ -41,7 +41,7 @@ import mujoco
 import pandas as pd
 
 from ergorl.sim.arena import Arena, compose
-from ergorl.sim.gains import DEFAULT_DAMPING, DEFAULT_GAIN_SET, DEFAULT_STIFFNESS
+from ergorl.sim.gains import DEFAULT_ARMATURE_FLOOR, DEFAULT_DAMPING, DEFAULT_GAIN_SET, DEFAULT_STIFFNESS
 from ergorl.sim.standing import stand_qpos, synthetic_subject
 from ergorl.sim.subject import Subject
 from ergorl.sim.tables import JOINT_NAMES, KEY_SITES
@@ -55,6 +55,7 @@ log = logging.getLogger(__name__)
 
 def build_humanoid(subject: Subject | None = None, gains: str = DEFAULT_GAIN_SET,
                    stiffness: float = DEFAULT_STIFFNESS, damping: float = DEFAULT_DAMPING,
+                   armature_floor: float = DEFAULT_ARMATURE_FLOOR,
                    arena: Arena = Arena()) -> mujoco.MjSpec:
     """The humanoid for one subject row (``None``: the 48.9 kg, 1.61 m reference body) standing
     in ``arena``: :func:`ergorl.sim.walker.build_walker` composed with the arena.
@@ -63,13 +64,14 @@ def build_humanoid(subject: Subject | None = None, gains: str = DEFAULT_GAIN_SET
     ``stiffness`` multiplies its kp and armature, ``damping`` its kd (the workflow's
     ``humanoid.stiffness`` and ``humanoid.damping``; the defaults are the workflow's).
     """
-    return compose(build_walker(subject, gains, stiffness, damping), arena)
+    return compose(build_walker(subject, gains, stiffness, damping, armature_floor), arena)
 
 
 def write_humanoid_xml(subject: Subject | None, path: str | Path, gains: str = DEFAULT_GAIN_SET,
-                       stiffness: float = DEFAULT_STIFFNESS, damping: float = DEFAULT_DAMPING) -> Path:
+                       stiffness: float = DEFAULT_STIFFNESS, damping: float = DEFAULT_DAMPING,
+                       armature_floor: float = DEFAULT_ARMATURE_FLOOR) -> Path:
     """Write the humanoid as a self-contained MJCF that ``mujoco.MjModel.from_xml_path`` loads."""
-    spec = build_humanoid(subject, gains, stiffness, damping)
+    spec = build_humanoid(subject, gains, stiffness, damping, armature_floor=armature_floor)
     spec.compile()  # validates the spec before writing it
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -92,13 +94,15 @@ def full_precision_xml(spec: mujoco.MjSpec) -> str:
 
 
 def write_humanoids(subjects: pd.DataFrame, out_dir: str | Path, gains: str = DEFAULT_GAIN_SET,
-                    stiffness: float = DEFAULT_STIFFNESS, damping: float = DEFAULT_DAMPING) -> pd.DataFrame:
+                    stiffness: float = DEFAULT_STIFFNESS, damping: float = DEFAULT_DAMPING,
+                    armature_floor: float = DEFAULT_ARMATURE_FLOOR) -> pd.DataFrame:
     """Rule ``humanoids``: one ``<subject_id>.xml`` per subject row; returns an index with mass, nq, nu."""
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     rows = []
     for row in subjects.to_dict("records"):
-        path = write_humanoid_xml(row, out_dir / f"{row['subject_id']}.xml", gains, stiffness, damping)
+        path = write_humanoid_xml(row, out_dir / f"{row['subject_id']}.xml", gains, stiffness, damping,
+                                  armature_floor)
         model = mujoco.MjModel.from_xml_path(str(path))
         rows.append({"subject_id": row["subject_id"], "path": str(path), "mass_kg": float(model.body_subtreemass[1]),
                      "nq": model.nq, "nu": model.nu})

@@ -46,6 +46,7 @@ def _retarget_one(args: tuple[dict, str, float, str]) -> dict:
              fps=np.array(CONTROL_FPS), category=np.array(clip.category))
     return {
         "clip_id": row["clip_id"], "subject_id": row["subject_id"], "category": row["category"], "split": row["split"],
+        "demo_load_kg": float(row.get("demo_load_kg", np.nan)),
         "ik_err_mean_cm": float(errors.mean() * 100), "ik_err_max_cm": float(errors.max() * 100),
         "ik_err_p95_cm": float(np.percentile(errors, 95) * 100), "limit_violations": violations,
         "limit_clipped": result.limit_clipped, "heading_deg": float(np.degrees(result.heading_rad)),

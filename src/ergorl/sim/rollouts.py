@@ -39,7 +39,8 @@ def _clip_episodes(args: tuple) -> list[dict]:
     rows = []
     for k in range(per_clip):
         rng = np.random.default_rng(episode_seed(seed, row["clip_id"], k))
-        scene = sample_scene(row["category"], reference["qpos"], reference["key_positions"], rng, scene_settings)
+        scene = sample_scene(row["category"], reference["qpos"], reference["key_positions"], rng, scene_settings,
+                             demo_load_kg=float(row.get("demo_load_kg", np.nan)))
         executor = Executor(model_xml, scene=scene, limits=limits)
         rollout = executor.play_reference(reference)
         n = rollout.steps

@@ -39,8 +39,17 @@ TURN_THRESHOLD_DEG = 30.0
 CORRIDOR_CLEARANCE_M = 0.08  # free space between the demonstration's key bodies and a wall
 
 
+PAYLOAD_MODES = ("demo", "range")
+
+
 @dataclass(frozen=True)
 class SceneSettings:
+    """Config section ``scenes``. The payload: ``payload_mode="demo"`` takes the clip's
+    demonstration load times a factor drawn from ``payload_jitter``; ``"range"`` draws it from
+    ``payload_kg`` (for data that records no load, e.g. AMASS)."""
+
+    payload_mode: str = "demo"
+    payload_jitter: tuple[float, float] = (0.8, 1.2)
     payload_kg: tuple[float, float] = (5.0, 15.0)
     corridor_width_m: tuple[float, float] = (1.0, 1.6)
     turn_jitter_deg: float = 5.0
@@ -48,9 +57,22 @@ class SceneSettings:
     goal_radius_m: tuple[float, float] = (0.10, 0.20)
     goal_jitter_m: float = 0.05
 
+    def __post_init__(self) -> None:
+        if self.payload_mode not in PAYLOAD_MODES:
+            raise ValueError(f"scenes.payload_mode must be one of {PAYLOAD_MODES}, got {self.payload_mode!r}")
+
     @classmethod
     def from_config(cls, cfg: dict[str, Any]) -> "SceneSettings":
         return cls(**{k: tuple(v) if isinstance(v, list) else v for k, v in cfg.items()})
+
+    def draw_payload(self, rng: np.random.Generator, demo_load_kg: float) -> float:
+        """One episode's payload (kg); one draw from ``rng`` in either mode."""
+        if self.payload_mode == "range":
+            return float(rng.uniform(*self.payload_kg))
+        if not np.isfinite(demo_load_kg):
+            raise ValueError("scenes.payload_mode: demo needs the clip's demo_load_kg, which is unknown here: give "
+                             "data.demo_loads_tsv or set scenes.payload_mode: range")
+        return float(demo_load_kg * rng.uniform(*self.payload_jitter))
 
 
 @dataclass
@@ -144,11 +166,12 @@ def _working_hand_target(category: str, key_positions: np.ndarray, root_xy: np.n
 
 
 def sample_scene(category: str, qpos: np.ndarray, key_positions: np.ndarray, rng: np.random.Generator,
-                 settings: SceneSettings = SceneSettings()) -> Scene:
-    """A scene around one reference clip (``qpos`` (T, 35), ``key_positions`` (T, 5, 3))."""
+                 settings: SceneSettings, demo_load_kg: float = float("nan")) -> Scene:
+    """A scene around one reference clip (``qpos`` (T, 35), ``key_positions`` (T, 5, 3)); the
+    payload per :meth:`SceneSettings.draw_payload` (``demo_load_kg``: the clip's, if known)."""
     root_xy = qpos[:, ROOT_XY]
     kind, turn = classify(qpos)
-    payload = float(rng.uniform(*settings.payload_kg))
+    payload = settings.draw_payload(rng, demo_load_kg)
     if kind == "corridor_corner":
         width = float(rng.uniform(*settings.corridor_width_m))
         yaw = root_yaw(qpos)

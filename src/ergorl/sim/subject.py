@@ -39,8 +39,10 @@ import numpy as np
 
 from ergorl.body.norms import DE_LEVA_MASS_PERCENT
 from ergorl.errors import ConfigError
+from ergorl.rates import PHYSICS_TIMESTEP_S
 from ergorl.sim.gains import (
-    DEFAULT_DAMPING, DEFAULT_GAIN_SET, DEFAULT_STIFFNESS, UNIT_SCALE, GainScale, JointGains, gain_set,
+    DEFAULT_ARMATURE_FLOOR, DEFAULT_DAMPING, DEFAULT_GAIN_SET, DEFAULT_STIFFNESS, UNIT_SCALE, GainScale, JointGains,
+    gain_set,
     strength_modulation,
 )
 from ergorl.sim.tables import (
@@ -169,12 +171,16 @@ def narrowed_ranges_deg(subject: Subject | None) -> dict[str, tuple[float, float
 
 
 def humanoid_parameters(subject: Subject | None, gains: str = DEFAULT_GAIN_SET,
-                        stiffness: float = DEFAULT_STIFFNESS, damping: float = DEFAULT_DAMPING) -> HumanoidParameters:
+                        stiffness: float = DEFAULT_STIFFNESS, damping: float = DEFAULT_DAMPING,
+                        armature_floor: float = DEFAULT_ARMATURE_FLOOR) -> HumanoidParameters:
     """Resolve one subject row (``None`` = reference body) into model parameters; ``stiffness``
-    multiplies the base set's kp and armature, ``damping`` its kd (see :meth:`JointGains.stiffened`)."""
+    multiplies the base set's kp and armature, ``damping`` its kd (see :meth:`JointGains.stiffened`);
+    each joint's armature is then at least ``armature_floor`` x kp h^2 (``JointGains.with_armature_floor``)."""
     for key, value in (("stiffness", stiffness), ("damping", damping)):
         if not value > 0:
             raise ConfigError(f"humanoid.{key} must be positive, got {value!r}")
+    if armature_floor < 0:
+        raise ConfigError(f"humanoid.armature_floor must be >= 0, got {armature_floor!r}")
     base = gain_set(gains)
     if subject is not None:
         _check_subject(subject)
@@ -191,5 +197,6 @@ def humanoid_parameters(subject: Subject | None, gains: str = DEFAULT_GAIN_SET,
     return HumanoidParameters(
         length_ratio=MappingProxyType(ratios), body_mass_kg=None if masses is None else MappingProxyType(masses),
         range_deg=MappingProxyType(narrowed_ranges_deg(subject)),
-        gains=MappingProxyType({h.name: base[h.group].stiffened(stiffness, damping).scaled(scale) for h in HINGE_DEFS}),
+        gains=MappingProxyType({h.name: base[h.group].stiffened(stiffness, damping).scaled(scale)
+                                .with_armature_floor(armature_floor, PHYSICS_TIMESTEP_S) for h in HINGE_DEFS}),
         gain_scale=scale)

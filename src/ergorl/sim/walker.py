@@ -21,7 +21,7 @@ import logging
 import mujoco
 import numpy as np
 
-from ergorl.sim.gains import DEFAULT_DAMPING, DEFAULT_GAIN_SET, DEFAULT_STIFFNESS
+from ergorl.sim.gains import DEFAULT_ARMATURE_FLOOR, DEFAULT_DAMPING, DEFAULT_GAIN_SET, DEFAULT_STIFFNESS
 from ergorl.sim.subject import HumanoidParameters, Subject, axis_scale, humanoid_parameters, scaled_geom
 from ergorl.sim.tables import (
     AXIS_INDEX, BODY_DEFS, CONDIM, JOINT_NAMES, ROOT_JOINT, BodyDef, HingeDef, Vec3,
@@ -91,7 +91,8 @@ def _add_actuator(spec: mujoco.MjSpec, name: str, params: HumanoidParameters) ->
 
 
 def build_walker(subject: Subject | None = None, gains: str = DEFAULT_GAIN_SET,
-                 stiffness: float = DEFAULT_STIFFNESS, damping: float = DEFAULT_DAMPING) -> mujoco.MjSpec:
+                 stiffness: float = DEFAULT_STIFFNESS, damping: float = DEFAULT_DAMPING,
+                 armature_floor: float = DEFAULT_ARMATURE_FLOOR) -> mujoco.MjSpec:
     """The walker alone for one subject row (``None``: the 48.9 kg, 1.61 m reference body):
     bodies, joints, actuators and sites, MuJoCo's default options, no floor.
 
@@ -99,7 +100,7 @@ def build_walker(subject: Subject | None = None, gains: str = DEFAULT_GAIN_SET,
     ``stiffness`` multiplies its kp and armature, ``damping`` its kd (the workflow's
     ``humanoid.stiffness`` and ``humanoid.damping``; the defaults are the workflow's).
     """
-    params = humanoid_parameters(subject, gains, stiffness, damping)
+    params = humanoid_parameters(subject, gains, stiffness, damping, armature_floor)
     spec = mujoco.MjSpec()
     spec.modelname = MODEL_NAME
     spec.compiler.degree = False  # every angle in this spec is in radians
