@@ -28,8 +28,8 @@ import pandas as pd
 from ergorl.parallel import map_isolated
 from ergorl.sim.executor import Executor
 from ergorl.sim.safety import SafetyLimits
-from ergorl.sim.scenes import SceneSettings, sample_scene
-from ergorl.sim.seeding import episode_seed
+from ergorl.sim.rollouts import rto_scene
+from ergorl.sim.scenes import SceneSettings
 
 
 def _clip_outcomes(args: tuple) -> list[list[bool]]:
@@ -37,10 +37,7 @@ def _clip_outcomes(args: tuple) -> list[list[bool]]:
     reference = dict(np.load(row["path"]))
     out = []
     for k in range(per_clip):
-        rng = np.random.default_rng(episode_seed(seed, row["clip_id"], k))
-        scene = sample_scene(row["category"], reference["qpos"], reference["key_positions"], rng, scene_settings,
-                             demo_load_kg=float(row.get("demo_load_kg", np.nan)))
-        executor = Executor(xml, scene=scene, limits=limits, record=False)
+        executor = Executor(xml, scene=rto_scene(row, reference, k, scene_settings, seed), limits=limits, record=False)
         outcomes = []
         for v in range(variants + 1):  # variant 0: the run itself (no residual)
             noise = np.random.default_rng([seed, k, v, 99]).normal(0.0, eps, (len(reference["qpos"]), executor.model.nu))

@@ -22,7 +22,7 @@ import pandas as pd
 from ergorl.parallel import map_isolated
 from ergorl.sim.executor import Executor
 from ergorl.sim.safety import SafetyLimits
-from ergorl.sim.scenes import SceneSettings, sample_scene, task_metrics
+from ergorl.sim.scenes import Scene, SceneSettings, sample_scene, task_metrics
 from ergorl.sim.seeding import episode_seed
 from ergorl.sim.tables import ROOT_XY
 
@@ -33,14 +33,19 @@ EPISODE_ARRAYS = ("targets", "actuator_force", "joint_angles", "foot_normal_forc
                   "pelvis_position")
 
 
+def rto_scene(row: dict, reference: dict[str, np.ndarray], index: int, settings: SceneSettings, seed: int) -> Scene:
+    """The seeded scene of RTO episode ``index`` of a retarget-index ``row`` (its clip's reference)."""
+    rng = np.random.default_rng(episode_seed(seed, row["clip_id"], index))
+    return sample_scene(row["category"], reference["qpos"], reference["key_positions"], rng, settings,
+                        demo_load_kg=float(row.get("demo_load_kg", np.nan)))
+
+
 def _clip_episodes(args: tuple) -> list[dict]:
     row, model_xml, episodes_dir, scene_settings, limits, per_clip, seed = args
     reference = dict(np.load(row["path"]))
     rows = []
     for k in range(per_clip):
-        rng = np.random.default_rng(episode_seed(seed, row["clip_id"], k))
-        scene = sample_scene(row["category"], reference["qpos"], reference["key_positions"], rng, scene_settings,
-                             demo_load_kg=float(row.get("demo_load_kg", np.nan)))
+        scene = rto_scene(row, reference, k, scene_settings, seed)
         executor = Executor(model_xml, scene=scene, limits=limits)
         rollout = executor.play_reference(reference)
         n = rollout.steps
