@@ -275,8 +275,6 @@ class Executor:
         the foot body's velocity (``cvel``: [angular, linear] about the root subtree COM
         ``root_com``, which the safety reading holds) moved to that point, v + w x r."""
         slip = [0.0] * len(in_contact)
-        if not any(in_contact):
-            return slip
         views, centroid = self._views, self.monitor.contacts.centroid
         cx, cy, cz = root_com
         for k, touching in enumerate(in_contact):
