@@ -57,6 +57,7 @@ humanoid:                    # per-subject MuJoCo bodies (PD gains fixed across 
   stiffness: 3.0             # x kp and armature of the base set (see README, "Gains")
   damping: 1.0               # x kd of the base set (joint damping is not torque-clamped)
   armature_floor: 2.0        # armature >= this x kp h^2: keeps the explicit PD servo stable at 1/120 s (0 = off)
+  damping_in_drive: 1.0      # share of kd inside the torque-clamped drive (actuator kv); the rest is passive joint damping
 
 scenes:                      # construction-like layouts built around each reference clip
   payload_mode: demo         # demo: the clip's demo_load_kg x payload_jitter | range: uniform in payload_kg

@@ -44,7 +44,9 @@ def test_composed_reference_body_equals_the_pre_split_model():
     assert tuple(model.body_mass) == PRE_SPLIT_BODY_MASS_KG  # bit for bit
     assert float(model.geom_size.sum()) == PRE_SPLIT_SUMS["geom_size"]
     assert float(model.actuator_gainprm[:, 0].sum()) == PRE_SPLIT_SUMS["kp"]
-    assert float(model.dof_damping.sum()) == PRE_SPLIT_SUMS["dof_damping"]
+    # the pre-split model's joint damping is now the drives' kv (humanoid.damping_in_drive = 1)
+    assert float(model.dof_damping.sum()) == 0.0
+    assert float(-model.actuator_biasprm[:, 2].sum()) == PRE_SPLIT_SUMS["dof_damping"]
     assert float(model.body_inertia.sum()) == PRE_SPLIT_SUMS["body_inertia"]
     assert model.opt.timestep == PHYSICS_TIMESTEP_S
     assert model.opt.integrator == mujoco.mjtIntegrator.mjINT_IMPLICITFAST

@@ -58,7 +58,7 @@ def test_structure(reference):
     assert names(m, "body", m.nbody)[1:] == list(T.BODY_NAMES)
     assert names(m, "joint", m.njnt) == ["root", *T.JOINT_NAMES]
     assert names(m, "actuator", m.nu) == list(T.JOINT_NAMES)
-    assert len(T.JOINT_NAMES) == 28 and T.JOINT_NAMES[:3] == ("abdomen_x", "abdomen_y", "abdomen_z")
+    assert len(T.JOINT_NAMES) == 28 and T.JOINT_NAMES[:3] == ("abdomen_y", "abdomen_x", "abdomen_z")
     assert m.joint("root").type == mujoco.mjtJoint.mjJNT_FREE
     assert all(m.jnt_type[1:] == mujoco.mjtJoint.mjJNT_HINGE) and all(m.jnt_limited[1:])
     # one actuator per hinge, acting on the hinge of its name, qpos order
@@ -86,17 +86,41 @@ def test_ranges_and_ctrlrange_match_the_table(reference):
     assert tuple(np.degrees(m.joint("right_knee").range)) == pytest.approx((0, 160))
 
 
-def test_pd_is_position_kp_with_joint_damping():
-    m = H.build_humanoid(None, stiffness=1.0, damping=1.0, armature_floor=0.0).compile()  # the plain base set
+@pytest.mark.parametrize("share", [1.0, 0.25, 0.0])
+def test_pd_is_a_clamped_position_drive_with_kd_split_by_damping_in_drive(share):
+    m = H.build_humanoid(None, stiffness=1.0, damping=1.0, armature_floor=0.0,
+                         damping_in_drive=share).compile()  # the plain base set
     for i, name in enumerate(T.JOINT_NAMES):
         group = next(g for g in ASE_GAINS if g in name)
         gains = ASE_GAINS[group]
         dof = m.joint(name).dofadr[0]
         assert m.actuator_gainprm[i, 0] == gains.kp and m.actuator_biasprm[i, 1] == -gains.kp
-        assert m.actuator_biasprm[i, 2] == 0.0  # no kv: damping is implicit on the joint
-        assert m.dof_damping[dof] == gains.kd and m.dof_armature[dof] == gains.armature
+        assert m.actuator_biasprm[i, 2] == pytest.approx(-share * gains.kd)  # kv, clamped with the spring
+        assert m.dof_damping[dof] == pytest.approx((1.0 - share) * gains.kd)  # passive, not clamped
+        assert m.dof_armature[dof] == gains.armature
         assert tuple(m.actuator_forcerange[i]) == (-gains.torque_limit, gains.torque_limit)
         assert m.actuator_forcelimited[i] and m.actuator_ctrllimited[i]
+    with pytest.raises(ConfigError, match="damping_in_drive"):
+        H.build_humanoid(None, damping_in_drive=1.5)
+
+
+@pytest.mark.parametrize("ball", ["right_shoulder", "left_hip", "abdomen"])
+def test_ball_joints_chain_flexion_first_so_ninety_degrees_of_flexion_is_not_gimbal_lock(ball):
+    """The three hinges of a ball joint keep full rank at 90 deg of flexion (reaching forward,
+    stooping, squatting); an x-y-z chain loses a rank there (its x and z axes align), which made
+    retargeting swing the shoulders through up to 2.6 rad in 0.2 s."""
+    m = H.build_humanoid(None).compile()
+    d = mujoco.MjData(m)
+    names = [f"{ball}_{axis}" for axis in "yxz"]
+    assert [n for n in T.JOINT_NAMES if n.startswith(ball)] == names  # flexion (y) first
+    d.qpos[:] = H.stand_qpos(m)
+    d.qpos[m.joint(names[0]).qposadr[0]] = T.FLEXION_SIGN[names[0]] * np.pi / 2
+    mujoco.mj_kinematics(m, d)
+    mujoco.mj_comPos(m, d)
+    axes = np.array([d.xaxis[m.joint(n).id] for n in names])  # world axes of the three hinges
+    assert np.linalg.matrix_rank(axes, tol=1e-3) == 3
+    x_then_z = np.abs(axes[1] @ axes[2])
+    assert x_then_z < 0.1  # ab/adduction and axial rotation stay orthogonal at 90 deg of flexion
 
 
 # ------------------------------------------------------------------------------ reference body
@@ -295,8 +319,10 @@ def test_random_targets_do_not_diverge(subjects, which):
 
 
 def test_stiffness_and_damping_multiply_servo_gains_not_torque_limits():
-    base = H.build_humanoid(None, stiffness=1.0, damping=1.0, armature_floor=0.0).compile()
-    stiff = H.build_humanoid(None, stiffness=3.0, damping=0.5, armature_floor=0.0).compile()
+    # without the armature floor only passive damping stays implicit when a drive saturates
+    # (a saturated drive's kv is explicit and diverged here), so these bodies keep kd on the joints
+    base = H.build_humanoid(None, stiffness=1.0, damping=1.0, armature_floor=0.0, damping_in_drive=0.0).compile()
+    stiff = H.build_humanoid(None, stiffness=3.0, damping=0.5, armature_floor=0.0, damping_in_drive=0.0).compile()
     a, j = base.actuator("right_knee").id, base.joint("right_knee").id
     assert stiff.actuator_gainprm[a, 0] == pytest.approx(3 * base.actuator_gainprm[a, 0])
     assert stiff.dof_damping[base.jnt_dofadr[j]] == pytest.approx(0.5 * base.dof_damping[base.jnt_dofadr[j]])
@@ -311,14 +337,30 @@ def test_stiffness_and_damping_multiply_servo_gains_not_torque_limits():
         H.build_humanoid(None, damping=-1.0)
 
 
-def test_default_damping_lets_joints_move_at_human_speeds():
-    """Joint damping is passive (not torque-clamped): a joint cannot outrun torque_limit / kd.
-    The defaults (kd of the base set) keep that cap at 2 rad/s or more for every hinge; kd x 3
-    held the shoulders to 0.8 rad/s, and a fast stoop lagged the reference by over 1 rad."""
-    m = H.build_humanoid(None).compile()
-    dofs = m.jnt_dofadr[m.actuator_trnid[:, 0]]
-    caps = m.actuator_forcerange[:, 1] / m.dof_damping[dofs]
-    assert caps.min() >= 2.0 - 1e-9 and np.median(caps) > 2.2
+def test_drive_damping_lets_a_loaded_joint_outrun_the_passive_damping_speed_cap():
+    """Passive joint damping is not torque-clamped: a joint cannot outrun torque_limit / kd
+    (2-5 rad/s with the base set's kd). In the clamped drive the damping saturates with the
+    spring, so a target stepped far away is followed faster than that cap."""
+    def peak_speed(share: float) -> tuple[float, float]:
+        m = H.build_humanoid(None, damping_in_drive=share).compile()
+        d = mujoco.MjData(m)
+        d.qpos[:] = H.stand_qpos(m)
+        m.opt.gravity[:] = 0.0  # isolates the joint: no gravity torque helps or hinders it
+        i = T.JOINT_NAMES.index("right_shoulder_y")
+        dof = m.jnt_dofadr[m.actuator_trnid[i, 0]]
+        d.ctrl[:] = d.qpos[7:]
+        d.ctrl[i] = m.actuator_ctrlrange[i, 0]  # full forward flexion
+        speed = 0.0
+        for _ in range(120):
+            mujoco.mj_step(m, d)
+            speed = max(speed, abs(float(d.qvel[dof])))
+        cap = m.actuator_forcerange[i, 1] / ASE_GAINS["shoulder"].kd
+        return speed, cap
+
+    passive, cap = peak_speed(0.0)
+    drive, _ = peak_speed(1.0)
+    assert passive < cap + 0.5  # held near the passive cap
+    assert drive > 1.5 * passive
 
 
 def test_armature_floor_keeps_every_explicit_servo_stable():

@@ -95,6 +95,7 @@ properties:
       stiffness: {type: number, exclusiveMinimum: 0, default: 3.0}
       damping: {type: number, exclusiveMinimum: 0, default: 1.0}
       armature_floor: {type: number, minimum: 0, default: 2.0}
+      damping_in_drive: {type: number, minimum: 0, maximum: 1, default: 1.0}
   scenes:
     type: object
     additionalProperties: false

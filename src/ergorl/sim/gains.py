@@ -9,7 +9,8 @@ Base sets (per joint group, for the 48.9 kg / 1.61 m reference body), from
   the best-supported guess at Isaac Lab's (unconfirmed) USD gains; its ankles (2 x 200 N m/rad)
   are weaker than the gravity stiffness m g h ~ 417 N m/rad, so the body falls.
 
-``kp`` is the position-actuator stiffness (N m/rad), ``kd`` the joint damping (N m s/rad),
+``kp`` is the position-actuator stiffness (N m/rad), ``kd`` the damping (N m s/rad: actuator
+``kv`` inside the clamped drive and/or passive joint damping, :data:`DEFAULT_DAMPING_IN_DRIVE`),
 ``armature`` the joint armature (kg m^2) and ``torque_limit`` the actuator forcerange (N m; the
 MJCF motor ``gear``, which the Isaac code reads as ``motor_efforts``).
 
@@ -94,8 +95,9 @@ GAIN_SETS: Mapping[str, Mapping[str, JointGains]] = MappingProxyType(
     {"ase": ASE_GAINS, "isaacgymenvs": ISAACGYMENVS_GAINS})
 DEFAULT_GAIN_SET = "ase"
 # The workflow's defaults (config keys humanoid.stiffness and humanoid.damping), measured in the
-# README: kp x 3 holds quiet standing to ~4 mm drift; kd stays the base set's: the speed
-# cap torque_limit / kd of the unclamped joint damping is then 2-5 rad/s (0.7-1.7 at kd x 3).
+# README: kp x 3 holds quiet standing to ~4 mm drift; kd stays the base set's (any share of it
+# left as passive joint damping caps the speed at torque_limit / (share x kd): 2-5 rad/s for all
+# of it, 0.7-1.7 at kd x 3).
 DEFAULT_STIFFNESS = 3.0
 DEFAULT_DAMPING = 1.0
 # MuJoCo applies a position actuator's kp explicitly (implicitfast treats only velocity terms
@@ -106,6 +108,14 @@ DEFAULT_DAMPING = 1.0
 # it is a numerical device for the explicit servo at 1/120 s, not a rotor: with a foot planted the
 # body's inertia about the ankle is ~50 kg m^2, so balance and tracking are unchanged. README, "Gains".
 DEFAULT_ARMATURE_FLOOR = 2.0
+# Share of kd that acts inside the clamped drive (actuator kv, as PhysX clamps the whole drive
+# torque); the rest is passive joint damping, which the torque limit does not clamp. Passive
+# damping caps a joint's speed at torque_limit / kd (2-5 rad/s): the demonstrations' faster
+# phases (21-24 % of stoop, squat and reach frames, the arms and knees up to 3x the cap) then
+# lagged until the body tipped. In the drive the damping saturates with the spring, so the
+# joint can follow them. Once explicit, a saturated drive's kv diverged without the armature
+# floor (humanoid.md section 3); with it, random full-range targets stay finite. README, "Gains".
+DEFAULT_DAMPING_IN_DRIVE = 1.0
 
 # Strength index (1.0 = reference male of 75 kg) follows ergorl.body.norms: sex factor times
 # (mass / 75 kg)^(2/3) (muscle cross-section ~ mass^(2/3)). The reference body (48.9 kg, a male

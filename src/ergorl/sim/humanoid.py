@@ -17,10 +17,11 @@ self-contained MJCF the workflow stores per subject (:func:`write_humanoid_xml`,
 :func:`write_humanoids`), which the executor, retargeting and rendering load. The names most
 callers need are re-exported here (``__all__``).
 
-Physics: ``timestep`` 1/120 s, ``implicitfast``; PD as ``<position kp>`` actuators with
-``forcerange`` = torque limit, and kd as joint ``damping`` plus joint ``armature``: the
-variant humanoid.md section 3 measured as stable at 1/120 s with the ASE gains (``kv`` on a
-force-limited actuator diverged). Gains: :mod:`ergorl.sim.gains` (ASE set by default).
+Physics: ``timestep`` 1/120 s, ``implicitfast``; PD as ``<position kp kv>`` actuators whose
+``forcerange`` = torque limit clamps the whole drive torque (PhysX's drive), with the joint
+``armature`` floored so the explicit servo is stable at 1/120 s (humanoid.md section 3 saw ``kv``
+on a force-limited actuator diverge without that floor; ``damping_in_drive`` < 1 moves a share of
+kd to passive joint damping). Gains: :mod:`ergorl.sim.gains` (ASE set by default).
 
 Notes
 -----
@@ -41,7 +42,9 @@ import mujoco
 import pandas as pd
 
 from ergorl.sim.arena import Arena, compose
-from ergorl.sim.gains import DEFAULT_ARMATURE_FLOOR, DEFAULT_DAMPING, DEFAULT_GAIN_SET, DEFAULT_STIFFNESS
+from ergorl.sim.gains import (
+    DEFAULT_ARMATURE_FLOOR, DEFAULT_DAMPING, DEFAULT_DAMPING_IN_DRIVE, DEFAULT_GAIN_SET, DEFAULT_STIFFNESS,
+)
 from ergorl.sim.standing import stand_qpos, synthetic_subject
 from ergorl.sim.subject import Subject
 from ergorl.sim.tables import JOINT_NAMES, KEY_SITES
@@ -56,22 +59,27 @@ log = logging.getLogger(__name__)
 def build_humanoid(subject: Subject | None = None, gains: str = DEFAULT_GAIN_SET,
                    stiffness: float = DEFAULT_STIFFNESS, damping: float = DEFAULT_DAMPING,
                    armature_floor: float = DEFAULT_ARMATURE_FLOOR,
+                   damping_in_drive: float = DEFAULT_DAMPING_IN_DRIVE,
                    arena: Arena = Arena()) -> mujoco.MjSpec:
     """The humanoid for one subject row (``None``: the 48.9 kg, 1.61 m reference body) standing
     in ``arena``: :func:`ergorl.sim.walker.build_walker` composed with the arena.
 
     ``gains`` picks the base gain set (``"ase"`` or ``"isaacgymenvs"``, see ergorl.sim.gains);
     ``stiffness`` multiplies its kp and armature, ``damping`` its kd (the workflow's
-    ``humanoid.stiffness`` and ``humanoid.damping``; the defaults are the workflow's).
+    ``humanoid.stiffness`` and ``humanoid.damping``; the defaults are the workflow's);
+    ``armature_floor`` and ``damping_in_drive`` are ``humanoid.armature_floor`` and
+    ``humanoid.damping_in_drive``.
     """
-    return compose(build_walker(subject, gains, stiffness, damping, armature_floor), arena)
+    return compose(build_walker(subject, gains, stiffness, damping, armature_floor, damping_in_drive), arena)
 
 
 def write_humanoid_xml(subject: Subject | None, path: str | Path, gains: str = DEFAULT_GAIN_SET,
                        stiffness: float = DEFAULT_STIFFNESS, damping: float = DEFAULT_DAMPING,
-                       armature_floor: float = DEFAULT_ARMATURE_FLOOR) -> Path:
+                       armature_floor: float = DEFAULT_ARMATURE_FLOOR,
+                       damping_in_drive: float = DEFAULT_DAMPING_IN_DRIVE) -> Path:
     """Write the humanoid as a self-contained MJCF that ``mujoco.MjModel.from_xml_path`` loads."""
-    spec = build_humanoid(subject, gains, stiffness, damping, armature_floor=armature_floor)
+    spec = build_humanoid(subject, gains, stiffness, damping, armature_floor=armature_floor,
+                          damping_in_drive=damping_in_drive)
     spec.compile()  # validates the spec before writing it
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -95,14 +103,15 @@ def full_precision_xml(spec: mujoco.MjSpec) -> str:
 
 def write_humanoids(subjects: pd.DataFrame, out_dir: str | Path, gains: str = DEFAULT_GAIN_SET,
                     stiffness: float = DEFAULT_STIFFNESS, damping: float = DEFAULT_DAMPING,
-                    armature_floor: float = DEFAULT_ARMATURE_FLOOR) -> pd.DataFrame:
+                    armature_floor: float = DEFAULT_ARMATURE_FLOOR,
+                    damping_in_drive: float = DEFAULT_DAMPING_IN_DRIVE) -> pd.DataFrame:
     """Rule ``humanoids``: one ``<subject_id>.xml`` per subject row; returns an index with mass, nq, nu."""
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     rows = []
     for row in subjects.to_dict("records"):
         path = write_humanoid_xml(row, out_dir / f"{row['subject_id']}.xml", gains, stiffness, damping,
-                                  armature_floor)
+                                  armature_floor, damping_in_drive)
         model = mujoco.MjModel.from_xml_path(str(path))
         rows.append({"subject_id": row["subject_id"], "path": str(path), "mass_kg": float(model.body_subtreemass[1]),
                      "nq": model.nq, "nu": model.nu})

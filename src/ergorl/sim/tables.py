@@ -178,9 +178,16 @@ def _axes(segment: str) -> tuple[str, str, str]:
     return (segment, segment, segment)
 
 
+BALL_HINGE_ORDER = "yxz"  # flexion, then ab/adduction (side bend), then axial rotation
+
+
 def _ball(prefix: str, ranges_deg: Mapping[str, tuple[float, float]], group: str) -> tuple[HingeDef, ...]:
-    """Three hinges about x, y, z (in that order) named ``{prefix}_x`` etc."""
-    return tuple(HingeDef(f"{prefix}_{axis}", axis, ranges_deg[axis], group) for axis in "xyz")
+    """Three hinges named ``{prefix}_x`` etc., chained in :data:`BALL_HINGE_ORDER`: flexion (y)
+    first, so the chain's gimbal lock (middle hinge at +-90 deg) sits at 90 deg of ab/adduction or
+    side bend, outside the working range, instead of at 90 deg of shoulder or hip flexion (reaching
+    forward, stooping, squatting), where an x-y-z chain makes retargeting swing the outer hinges
+    through large angles for a small motion of the limb."""
+    return tuple(HingeDef(f"{prefix}_{axis}", axis, ranges_deg[axis], group) for axis in BALL_HINGE_ORDER)
 
 
 AXIS_INDEX = {"x": 0, "y": 1, "z": 2}

@@ -6,9 +6,11 @@ composes the two).
 Bodies, geoms and hinges come from :data:`ergorl.sim.tables.BODY_DEFS`, scaled by the subject's
 parameters (:mod:`ergorl.sim.subject`). A free joint ``root`` on the pelvis; one position
 actuator per hinge named after it (``ctrl`` = target angle in radians, ``ctrlrange`` = joint
-range); PD as ``<position kp>`` actuators with ``forcerange`` = torque limit, and kd as joint
-``damping`` plus joint ``armature`` (humanoid.md section 3: ``kv`` on a force-limited actuator
-diverged at 1/120 s). Contacts: condim 3, friction (1, 0.005, 0.0001) (MuJoCo's default; the
+range); PD as ``<position kp kv>`` actuators with ``forcerange`` = torque limit clamping the whole
+drive torque, as PhysX does (``damping_in_drive`` = 1, the default), or with part or all of kd
+moved to passive joint ``damping``, which is not clamped; joint ``armature`` floored so that the
+explicit servo is stable at 1/120 s (humanoid.md section 3: ``kv`` on a force-limited actuator
+diverged there without the floor). Contacts: condim 3, friction (1, 0.005, 0.0001) (MuJoCo's default; the
 original's condim 1 is frictionless in MuJoCo); parent-child pairs are excluded by MuJoCo.
 Geom masses are explicit (reference density x scaled volume, rescaled to the subject's body
 masses), which also keeps them exact through the MJCF writer.
@@ -21,7 +23,10 @@ import logging
 import mujoco
 import numpy as np
 
-from ergorl.sim.gains import DEFAULT_ARMATURE_FLOOR, DEFAULT_DAMPING, DEFAULT_GAIN_SET, DEFAULT_STIFFNESS
+from ergorl.errors import ConfigError
+from ergorl.sim.gains import (
+    DEFAULT_ARMATURE_FLOOR, DEFAULT_DAMPING, DEFAULT_DAMPING_IN_DRIVE, DEFAULT_GAIN_SET, DEFAULT_STIFFNESS,
+)
 from ergorl.sim.subject import HumanoidParameters, Subject, axis_scale, humanoid_parameters, scaled_geom
 from ergorl.sim.tables import (
     AXIS_INDEX, BODY_DEFS, CONDIM, JOINT_NAMES, ROOT_JOINT, BodyDef, HingeDef, Vec3,
@@ -58,32 +63,32 @@ def _add_geoms(body: mujoco.MjsBody, b: BodyDef, params: HumanoidParameters) -> 
         geom.mass = mass
 
 
-def _add_hinge(body: mujoco.MjsBody, h: HingeDef, params: HumanoidParameters) -> None:
+def _add_hinge(body: mujoco.MjsBody, h: HingeDef, params: HumanoidParameters, damping_in_drive: float) -> None:
     axis = np.zeros(3)
     axis[AXIS_INDEX[h.axis]] = 1.0
     joint = body.add_joint(name=h.name, type=mujoco.mjtJoint.mjJNT_HINGE, axis=axis,
                            range=np.radians(params.range_deg[h.name]), limited=mujoco.mjtLimited.mjLIMITED_TRUE,
                            armature=params.gains[h.name].armature)
     joint.solimp_limit = JOINT_SOLIMPLIMIT
-    joint.damping[0] = params.gains[h.name].kd
+    joint.damping[0] = (1.0 - damping_in_drive) * params.gains[h.name].kd
 
 
-def _add_body(spec: mujoco.MjSpec, b: BodyDef, params: HumanoidParameters) -> None:
+def _add_body(spec: mujoco.MjSpec, b: BodyDef, params: HumanoidParameters, damping_in_drive: float) -> None:
     parent = spec.worldbody if b.parent == "world" else spec.body(b.parent)
     body = parent.add_body(name=b.name, pos=np.array(b.pos) * axis_scale(b.pos_axes, params.length_ratio))
     if b.parent == "world":
         body.add_freejoint(name=ROOT_JOINT)
     for h in b.hinges:
-        _add_hinge(body, h, params)
+        _add_hinge(body, h, params, damping_in_drive)
     _add_geoms(body, b, params)
     for site in b.sites:
         body.add_site(name=site, size=[SITE_SIZE_M, 0.0, 0.0], rgba=list(SITE_RGBA))
 
 
-def _add_actuator(spec: mujoco.MjSpec, name: str, params: HumanoidParameters) -> None:
+def _add_actuator(spec: mujoco.MjSpec, name: str, params: HumanoidParameters, damping_in_drive: float) -> None:
     g = params.gains[name]
     act = spec.add_actuator(name=name, target=name, trntype=mujoco.mjtTrn.mjTRN_JOINT)
-    act.set_to_position(kp=g.kp, kv=0.0)  # kd lives on the joint as implicit damping
+    act.set_to_position(kp=g.kp, kv=damping_in_drive * g.kd)  # the rest of kd is passive joint damping
     act.ctrlrange = np.radians(params.range_deg[name])
     act.ctrllimited = mujoco.mjtLimited.mjLIMITED_TRUE
     act.forcerange = [-g.torque_limit, g.torque_limit]
@@ -92,7 +97,8 @@ def _add_actuator(spec: mujoco.MjSpec, name: str, params: HumanoidParameters) ->
 
 def build_walker(subject: Subject | None = None, gains: str = DEFAULT_GAIN_SET,
                  stiffness: float = DEFAULT_STIFFNESS, damping: float = DEFAULT_DAMPING,
-                 armature_floor: float = DEFAULT_ARMATURE_FLOOR) -> mujoco.MjSpec:
+                 armature_floor: float = DEFAULT_ARMATURE_FLOOR,
+                 damping_in_drive: float = DEFAULT_DAMPING_IN_DRIVE) -> mujoco.MjSpec:
     """The walker alone for one subject row (``None``: the 48.9 kg, 1.61 m reference body):
     bodies, joints, actuators and sites, MuJoCo's default options, no floor.
 
@@ -100,13 +106,15 @@ def build_walker(subject: Subject | None = None, gains: str = DEFAULT_GAIN_SET,
     ``stiffness`` multiplies its kp and armature, ``damping`` its kd (the workflow's
     ``humanoid.stiffness`` and ``humanoid.damping``; the defaults are the workflow's).
     """
+    if not 0.0 <= damping_in_drive <= 1.0:
+        raise ConfigError(f"humanoid.damping_in_drive must be in [0, 1], got {damping_in_drive!r}")
     params = humanoid_parameters(subject, gains, stiffness, damping, armature_floor)
     spec = mujoco.MjSpec()
     spec.modelname = MODEL_NAME
     spec.compiler.degree = False  # every angle in this spec is in radians
     for b in BODY_DEFS:
-        _add_body(spec, b, params)
+        _add_body(spec, b, params, damping_in_drive)
     for name in JOINT_NAMES:
-        _add_actuator(spec, name, params)
+        _add_actuator(spec, name, params, damping_in_drive)
     log.debug("walker built: length ratios %s, gain scale %s", dict(params.length_ratio), params.gain_scale)
     return spec
