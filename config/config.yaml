@@ -15,13 +15,21 @@ body_model:
 
 embedded:                    # the generated stand-in dataset (used only where the paths above are null)
   n_subjects: 12
-  sequences_per_activity: 1  # per subject and activity
+  activities:                # sequences per subject of each activity (category in brackets)
+    stoop_pick: 1            # stoop pick-up and put-down at floor level [stoop_bend]
+    twist_lift: 1            # pick up beside the feet, put down on the other side, twisting [stoop_bend]
+    squat_pick: 1            # squat pick-up [crouch]
+    floor_work: 1            # crouch and work at floor level, reaching forward [crouch]
+    forward_reach: 1         # reach forward and down, hold, return [reach]
+    overhead_work: 1         # hands above the head, neck extended [overhead]
+    walk_turn: 1             # carry the load along a corridor with a turn [turning_locomotion]
+    crouch_walk: 0           # walk crouched under a low ceiling [crouch]
   distractors_per_subject: 1 # sequences of non-selected actions (wave, jump, sit down)
   duration_s: [14.0, 20.0]   # min/max sequence length
   source_fps: [120.0, 100.0, 60.0, 59.94, 250.0]
   smplx_fraction: 0.35       # share of sequences written as SMPL-X N *_stageii.npz
   val_fraction: 0.2          # share of sequences in BABEL val.json
-  demo_load_kg: [5.0, 15.0]  # load each task demonstration carries at the hands (counterbalanced)
+  demo_load_kg: [8.0, 20.0]  # load each task demonstration carries at the hands (counterbalanced)
 
 clips:
   clip_frames: 240           # 8 s at 30 Hz (the episode horizon)
@@ -62,7 +70,7 @@ humanoid:                    # per-subject MuJoCo bodies (PD gains fixed across 
 scenes:                      # construction-like layouts built around each reference clip
   payload_mode: demo         # demo: the clip's demo_load_kg x payload_jitter | range: uniform in payload_kg
   payload_jitter: [0.8, 1.2] # payload_mode demo: factor on the demonstration's load
-  payload_kg: [5.0, 15.0]    # payload_mode range: virtual payload at the hands (constant downward force)
+  payload_kg: [8.0, 20.0]    # payload_mode range: virtual payload at the hands (constant downward force)
   corridor_width_m: [1.0, 1.6]
   turn_jitter_deg: 5.0       # random change of the corridor's second leg
   ceiling_margin_m: [0.05, 0.15]   # ceiling above the demonstration's peak head height

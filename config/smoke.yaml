@@ -2,7 +2,6 @@
 seed: 0
 embedded:
   n_subjects: 3
-  sequences_per_activity: 1
   distractors_per_subject: 1
   duration_s: [9.0, 10.0]
   source_fps: [120.0, 59.94, 100.0]

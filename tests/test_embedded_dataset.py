@@ -11,9 +11,16 @@ import pytest
 
 from ergorl.data.amass import load_amass
 from ergorl.data.babel import load_babel, resolve_feat_p
-from ergorl.embedded.dataset import DISTRACTORS, EmbeddedSettings, sample_subjects, write_embedded_dataset
+from ergorl.data.selection import categories_from_config, select_windows
+from ergorl.embedded.dataset import (
+    DEFAULT_ACTIVITY_COUNTS, DISTRACTORS, EmbeddedSettings, sample_subjects, write_embedded_dataset,
+)
+from ergorl.embedded.motions import ACTIVITIES
+from ergorl.errors import ConfigError
 
-SETTINGS = EmbeddedSettings(n_subjects=5, duration_s=(8.5, 9.0), source_fps=(120.0, 59.94, 250.0), smplx_fraction=0.4)
+ALL_ONCE = {activity: 1 for activity in ACTIVITIES}  # crouch_walk too (0 in the default repertoire)
+SETTINGS = EmbeddedSettings(n_subjects=5, activities=ALL_ONCE, duration_s=(8.5, 9.0),
+                            source_fps=(120.0, 59.94, 250.0), smplx_fraction=0.4)
 
 
 @pytest.fixture(scope="module")
@@ -72,8 +79,9 @@ def test_subjects_are_diverse(embedded, smpl_dir):
     assert overrides.mass_kg.max() - overrides.mass_kg.min() > 10
     habits = manifest.groupby("subject_id").lift_strategy.first()
     assert habits.max() - habits.min() > 0.3
-    assert set(manifest.activity) - set(DISTRACTORS) == {"stoop_pick", "squat_pick", "forward_reach", "overhead_work",
-                                                          "walk_turn", "crouch_walk"}
+    assert set(manifest.activity) - set(DISTRACTORS) == set(ACTIVITIES)
+    per_subject = manifest[~manifest.activity.isin(DISTRACTORS)].groupby("subject_id").activity.value_counts()
+    assert (per_subject == 1).all()
     betas = np.stack([s.betas for s in sample_subjects(12, np.random.default_rng(0))])
     assert betas[:, 0].std() > 0.8 and betas[:, 1].std() > 0.6
 
@@ -98,3 +106,48 @@ def test_task_sequences_carry_a_demonstration_load(embedded):
     assert manifest.loc[tasks, "demo_load_kg"].between(*SETTINGS.demo_load_kg).all()
     assert (manifest.loc[~tasks, "demo_load_kg"] == 0).all()
     assert manifest.loc[tasks, "demo_load_kg"].nunique() > 1
+
+
+def test_activity_counts_come_from_config(smpl_dir, tmp_path):
+    settings = EmbeddedSettings(n_subjects=1, activities={"twist_lift": 2, "floor_work": 1}, duration_s=(8.5, 9.0),
+                                distractors_per_subject=0)
+    manifest = write_embedded_dataset(tmp_path / "amass", tmp_path / "babel", tmp_path / "o.tsv", tmp_path / "m.tsv",
+                                      tmp_path / "l.tsv", smpl_dir, settings, seed=1)
+    assert sorted(manifest.activity) == ["floor_work", "twist_lift", "twist_lift"]
+    assert DEFAULT_ACTIVITY_COUNTS["crouch_walk"] == 0 and sum(DEFAULT_ACTIVITY_COUNTS.values()) == 7
+    with pytest.raises(ConfigError, match="embedded.activities.*'lunge'"):
+        EmbeddedSettings(activities={"lunge": 1})
+    with pytest.raises(ConfigError, match="every count is 0"):
+        EmbeddedSettings(activities={"stoop_pick": 0})
+
+
+# The workflow's default categories (config/config.yaml selection.categories).
+CATEGORIES = categories_from_config({
+    "stoop_bend": {"act_cat": ["bend", "lean", "bow", "touch ground", "take/pick something up", "lift something"],
+                   "labels": ["stoop", "bend over", "pick up"]},
+    "crouch": {"act_cat": ["crouch", "squat", "kneel"], "labels": ["crouch", "squat"]},
+    "reach": {"act_cat": [], "labels": ["reach"]},
+    "overhead": {"act_cat": [], "labels": ["overhead", "above head", "raise arms"]},
+    "turning_locomotion": {"act_cat": ["walk", "turn", "step"], "labels": ["walk", "turn"],
+                           "must_include": {"act_cat": ["turn"], "labels": ["turn"]}},
+})
+EXPECTED_CATEGORY = {"stoop_pick": "stoop_bend", "twist_lift": "stoop_bend", "squat_pick": "crouch",
+                     "floor_work": "crouch", "crouch_walk": "crouch", "forward_reach": "reach",
+                     "overhead_work": "overhead", "walk_turn": "turning_locomotion"}
+
+
+def test_activities_are_selected_into_their_categories_and_distractors_are_not(embedded):
+    root, manifest = embedded
+    sequences, failures = load_babel(root / "babel")
+    assert not [f for f in failures if f[0] != "999999"]
+    activity = dict(zip(manifest.feat_p, manifest.activity))
+    found: dict[str, set[str]] = {}
+    for seq in sequences:
+        if seq.feat_p not in activity:
+            continue  # the entry whose AMASS file is missing on purpose
+        windows = select_windows(seq.labels, CATEGORIES, int(seq.dur * 30), 30.0, 240, 60, 0.5)
+        found.setdefault(activity[seq.feat_p], set()).update(w.category for w in windows)
+    for name, category in EXPECTED_CATEGORY.items():
+        assert found.get(name) == {category}, (name, found.get(name))
+    for name in DISTRACTORS:
+        assert not found.get(name), (name, found.get(name))

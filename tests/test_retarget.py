@@ -13,7 +13,9 @@ from ergorl.smpl.motion import BodyMotion
 from ergorl.sim.humanoid import write_humanoid_xml
 from ergorl.sim.tables import FREE_JOINT_NQ, HINGE_QPOS, JOINT_NAMES, SOLE_GEOMS
 from ergorl.sim.references import phase_indices
-from ergorl.sim.retarget import _geom_bottom, hinge_ranges, ik_model, normalise_root, solve_clip
+from ergorl.sim.retarget import (
+    _geom_bottom, hinge_ranges, ik_model, normalise_root, smpl_head_orientations, solve_clip,
+)
 
 
 @pytest.fixture(scope="module")
@@ -86,3 +88,30 @@ def test_floor_correction_puts_the_lowest_sole_on_the_floor(subject_and_model):
 
 def test_phase_indices_count_label_changes():
     assert phase_indices(np.array(["a", "a", "b", "b", "a"])).tolist() == [0, 0, 1, 1, 2]
+
+
+UPRIGHT_FACING_X = np.full(3, 2.0 * np.pi / 3.0 / np.sqrt(3.0))  # Rz(90) Rx(90): canonical -> z-up, facing +x
+
+
+def test_smpl_head_orientation_is_identity_for_an_upright_neutral_body_facing_plus_x():
+    rotation = smpl_head_orientations(UPRIGHT_FACING_X[None], np.zeros((1, 63)))
+    np.testing.assert_allclose(rotation[0], np.eye(3), atol=1e-6)
+
+
+def test_head_orientation_target_keeps_a_neutral_neck_neutral_and_follows_a_nod(subject_and_model):
+    """Positions alone pull the humanoid's neck ~11 deg forward (SMPL's head joint sits ahead of
+    its neck joint); with SMPL's head rotation as a target a neutral neck stays within a few
+    degrees, and a 30 deg nod of SMPL's neck shows up as neck flexion."""
+    models, betas, subject, model = subject_and_model
+    root = np.tile(UPRIGHT_FACING_X, (30, 1))
+    pose = np.zeros((30, 63))
+    nod = np.deg2rad(np.linspace(0.0, 30.0, 30))
+    pose[:, 3 * (J["neck"] - 1)] = nod  # about SMPL's x (left): flexion
+    motion = BodyMotion(root_orient=root, pose_body=pose, trans=np.zeros((30, 3)), betas=betas, gender="male",
+                        fps=30.0, source=None, flavour="smplh")
+    joints = models.joints(motion)
+    neck = FREE_JOINT_NQ + JOINT_NAMES.index("neck_y")
+    with_head = solve_clip(model, joints, smpl_head_orientations(root, pose)).qpos[:, neck]
+    positions_only = solve_clip(model, joints).qpos[:, neck]
+    assert abs(np.degrees(with_head[0])) < 4.0 < abs(np.degrees(positions_only[0]))
+    assert np.degrees(with_head[-1] - with_head[0]) == pytest.approx(30.0, abs=8.0)

@@ -13,6 +13,7 @@ from smplx.lbs import batch_rigid_transform, batch_rodrigues
 from ergorl.embedded import balance
 from ergorl.embedded import kinematics as kin
 from ergorl.embedded import motions as mo
+from ergorl.embedded import overhead as ov
 from ergorl.embedded.plan import CONTACT_FLAT, CONTACT_SWING
 from ergorl.embedded.schedule import ACTION_VOCABULARY
 from ergorl.embedded.subject import FOOT_JOINT_FLOOR_HEIGHT, estimate_stature
@@ -29,7 +30,8 @@ NEUTRAL_OFFSETS = np.array([
 PELVIS = np.array([0.002, -0.24, 0.029])
 
 ALL_ACTIVITIES = mo.ACTIVITIES + mo.DISTRACTORS
-QUASI_STATIC_ACTIVITIES = ("stoop_pick", "squat_pick", "forward_reach", "overhead_work", "wave")
+QUASI_STATIC_ACTIVITIES = ("stoop_pick", "twist_lift", "squat_pick", "floor_work", "forward_reach", "overhead_work",
+                           "wave")
 RATES = (120.0, 59.94)
 SCALES = (0.9, 1.1)
 DURATION_S = 12.0
@@ -272,7 +274,8 @@ def test_com_over_the_support_polygon_when_quasi_static(activity, fps, scale):
     assert margin.min() > MIN_COM_MARGIN_M, f"COM {1e3 * margin.min():.0f} mm from the support edge"
 
 
-@pytest.mark.parametrize("activity", ["stoop_pick", "squat_pick", "forward_reach", "overhead_work"])
+@pytest.mark.parametrize("activity", ["stoop_pick", "twist_lift", "squat_pick", "floor_work", "forward_reach",
+                                      "overhead_work"])
 def test_a_carried_load_is_counterbalanced_when_quasi_static(activity):
     """With 15 kg in the hands of a 70 kg worker the loaded COM stays over the support, as the
     unloaded COM does without load, and the body leans back against the load."""
@@ -297,7 +300,7 @@ def test_a_carried_load_is_counterbalanced_when_quasi_static(activity):
     free_hands = free_joints[quasi][:, [J["left_hand"], J["right_hand"]]].mean(axis=1)
     lean = np.linalg.norm(hands[:, :2] - balance.center_of_mass(joints[quasi])[:, :2], axis=1)
     free_lean = np.linalg.norm(free_hands[:, :2] - balance.center_of_mass(free_joints[quasi])[:, :2], axis=1)
-    reaching = free_lean > 0.2  # frames with the hands well ahead of the body
+    reaching = free_lean > (0.15 if activity == "floor_work" else 0.2)  # the hands well ahead of the body COM
     assert reaching.any()
     back = np.mean(lean[reaching] - free_lean[reaching])  # the body leans back from the load
     assert back > (0.0 if activity == "overhead_work" else 0.01)  # overhead: the load is above, little lean
@@ -414,7 +417,58 @@ def test_lift_hands_reach_low_in_front_of_the_feet():
     feet = joints[k, [J["left_ankle"], J["right_ankle"]]]
     forward = heading_of(motion)[k]
     ahead = (hands[:, :2] - feet[:, :2].mean(axis=0)) @ np.array([np.cos(forward), np.sin(forward)])
-    assert np.all(hands[:, 2] < 0.45) and np.all(ahead > 0.1)
+    assert np.all(hands[:, 2] < 0.35) and np.all(ahead > 0.1)
+
+
+def trunk_angles(joints: np.ndarray, k: int, heading: float) -> tuple[float, float, float]:
+    """(inclination from vertical, twist of the shoulder line against the hip line (left +),
+    lateral lean (right +)) of frame ``k``, degrees."""
+    up = kin.normalize(joints[k, J["neck"]] - joints[k, J["pelvis"]])
+    hips = joints[k, J["left_hip"]] - joints[k, J["right_hip"]]
+    shoulders = joints[k, J["left_shoulder"]] - joints[k, J["right_shoulder"]]
+    twist = np.arctan2(hips[0] * shoulders[1] - hips[1] * shoulders[0], hips[:2] @ shoulders[:2])
+    left = np.array([-np.sin(heading), np.cos(heading), 0.0])
+    return float(np.rad2deg(np.arccos(up[2]))), float(np.rad2deg(twist)), float(-np.rad2deg(np.arcsin(up @ left)))
+
+
+def test_twist_lift_twists_and_bends_towards_each_spot_with_the_feet_planted():
+    motion, joints, _ = generated("twist_lift")
+    heading = heading_of(motion)
+    lows = [s for s in motion.segments if s.action == "pick_up"]
+    assert lows, "a twist lift picks something up"
+    side = motion.params["twist_side"]
+    assert side in (-1.0, 1.0)
+    k = int((lows[0].start_t + lows[0].end_t) / 2 * motion.fps)
+    inclination, twist, lean = trunk_angles(joints, k, heading[k])
+    assert inclination > 45.0
+    assert side * twist > 12.0  # towards the pick-up side
+    assert side * lean < -3.0  # leaning sideways towards it too (lean is + to the right)
+    hands = joints[k, [J["left_hand"], J["right_hand"]]].mean(axis=0) - joints[k, J["pelvis"]]
+    left = np.array([-np.sin(heading[k]), np.cos(heading[k])])
+    assert side * (hands[:2] @ left) > 0.1  # the object lies beside the feet
+    place = next(s for s in motion.segments if s.action == "bend" and s.start_t > lows[0].end_t + 1.0)
+    k2 = int(place.end_t * motion.fps) - 1
+    assert side * trunk_angles(joints, k2, heading[k2])[1] < -5.0  # put down on the other side
+    feet = joints[:, [J["left_ankle"], J["right_ankle"]], :2]
+    assert np.ptp(feet, axis=0).max() < 1e-6  # planted
+
+
+def test_floor_work_is_a_deep_crouch_reaching_low_with_the_head_up():
+    motion, joints, _ = generated("floor_work")
+    work = np.zeros(len(joints), dtype=bool)
+    for s in motion.segments:
+        if s.action == "floor_work":
+            work[int(s.start_t * motion.fps):int(s.end_t * motion.fps)] = True
+    assert work.mean() > 0.3
+    pose = motion.pose_body[work].reshape(-1, 21, 3)
+    knees = np.abs(pose[:, [J["left_knee"] - 1, J["right_knee"] - 1], 0])
+    assert np.median(knees) > 95 * DEG
+    hand = joints[work][:, [J["left_hand"], J["right_hand"]], 2].min(axis=1)
+    assert np.median(hand) < 0.45  # working low, at knee height or below
+    assert np.median(joints[work, J["pelvis"], 2]) < joints[0, J["pelvis"], 2] - 0.3  # a deep crouch
+    assert joints[work, J["head"], 2].min() > 0.65  # not taken for a fall (safety.fall_head_height_m)
+    labels = {s.action for s in motion.segments}
+    assert {"crouch", "floor_work", "stand_up"} <= labels
 
 
 def heading_of(motion) -> np.ndarray:
@@ -438,7 +492,7 @@ def test_walk_turn_heading_and_travel():
 
 
 @pytest.mark.parametrize("activity", ("walk_turn", "crouch_walk"))
-def test_gait_steps_lift_the_feet_and_swing_the_arms(activity):
+def test_gait_steps_lift_the_feet_and_swing_or_carry_with_the_arms(activity):
     motion, joints, _ = generated(activity)
     walking = np.zeros(len(joints), dtype=bool)
     for side in range(2):
@@ -452,7 +506,15 @@ def test_gait_steps_lift_the_feet_and_swing_the_arms(activity):
     forward = np.stack([np.cos(heading), np.sin(heading)], axis=1)
     legs = np.sum((joints[:, J["left_ankle"], :2] - joints[:, J["right_ankle"], :2]) * forward, axis=1)
     arms = np.sum((joints[:, J["left_hand"], :2] - joints[:, J["right_hand"], :2]) * forward, axis=1)
-    assert np.corrcoef(legs[walking], arms[walking])[0, 1] < -0.5  # arms swing opposite to the legs
+    if activity == "crouch_walk":
+        assert np.corrcoef(legs[walking], arms[walking])[0, 1] < -0.5  # arms swing opposite to the legs
+        return
+    # walk_turn carries the load: both hands together in front of the pelvis, below the shoulders
+    assert np.abs(arms[walking]).max() < 0.02
+    hands = joints[:, [J["left_hand"], J["right_hand"]]].mean(axis=1)
+    ahead = np.sum((hands[:, :2] - joints[:, J["pelvis"], :2]) * forward, axis=1)
+    assert ahead[walking].min() > 0.15
+    assert np.all(hands[walking, 2] < joints[walking, J["left_shoulder"], 2] - 0.2)
 
 
 def test_crouch_walk_is_low_and_flexed():
@@ -468,16 +530,17 @@ def test_crouch_walk_is_low_and_flexed():
     assert 25 * DEG <= np.median(np.arccos(trunk[:, 2])) <= 55 * DEG
 
 
-def test_overhead_hand_height_follows_reach_habit():
+def test_overhead_hand_height_follows_reach_habit_above_the_head():
     heights = []
     for reach in (0.75, 0.95, 1.15):
         habits = mo.SubjectHabits(0.4, reach, 1.0, 0.25, 0.68, "left")
         motion, joints, _ = generated("overhead_work", habits=habits)
         stature = estimate_stature(rest_skeleton())
         target = motion.params["hand_target_height"]
-        assert target <= reach * stature + 1e-9
-        if reach <= 1.0:
-            assert target == pytest.approx(reach * stature)
+        assert target <= motion.params["hand_wish_height"] + 1e-9
+        assert target > joints[0, J["head"], 2]  # above the head
+        assert motion.params["hand_wish_height"] == pytest.approx(
+            stature * np.interp(reach, ov.REACH_HEIGHT_HABITS, ov.OVERHEAD_HEIGHT))
         work = np.zeros(len(joints), dtype=bool)
         for s in motion.segments:
             if s.action == "overhead_work":

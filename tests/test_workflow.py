@@ -64,7 +64,7 @@ def test_smoke_workflow_builds_everything(workdir):
     assert (index.n_frames == 240).all() and (index.fps == 30).all()
     assert {"stoop_bend", "crouch", "reach", "overhead", "turning_locomotion"} <= set(index.category)
     assert set(index.flavour) == {"smplh", "smplx"}
-    assert index.demo_load_kg.between(5, 15).all()  # every selected clip is a task carrying its embedded load
+    assert index.demo_load_kg.between(8, 20).all()  # every selected clip is a task carrying its embedded load
     manifest = pd.read_csv(workdir / "results/data/manifest.tsv", sep="\t")
     distractor_sources = set(manifest.loc[manifest.activity.isin(["wave", "jump", "sit_down"]), "feat_p"])
     assert distractor_sources and not distractor_sources & set(index.source)
@@ -80,7 +80,7 @@ def test_smoke_workflow_builds_everything(workdir):
     rto = pd.read_parquet(workdir / "results/rto/rollouts.parquet")
     assert len(rto) == 2 * len(retarget)  # smoke: rto.episodes_per_clip = 2
     assert set(rto.scene) <= {"corridor_corner", "low_clearance", "target_region"}
-    assert rto.payload_kg.between(5 * 0.8, 15 * 1.2).all()  # payload_mode demo: the clip's load x U(0.8, 1.2)
+    assert rto.payload_kg.between(8 * 0.8, 20 * 1.2).all()  # payload_mode demo: the clip's load x U(0.8, 1.2)
     assert set(rto.termination_reason) <= {"none", "joint_limit", "lumbar_overload", "fall", "non_foot_contact",
                                            "com_outside_support", "support_lost", "physics_divergence"}
     assert (rto.termination_reason == "none").eq(rto.success).all()

@@ -41,7 +41,20 @@ properties:
     default: {}
     properties:
       n_subjects: {type: integer, minimum: 1, default: 12}
-      sequences_per_activity: {type: integer, minimum: 1, default: 1}
+      activities:
+        type: object
+        additionalProperties: false
+        default: {stoop_pick: 1, twist_lift: 1, squat_pick: 1, floor_work: 1, forward_reach: 1, overhead_work: 1,
+                  walk_turn: 1, crouch_walk: 0}
+        properties:
+          stoop_pick: {type: integer, minimum: 0, default: 1}
+          twist_lift: {type: integer, minimum: 0, default: 1}
+          squat_pick: {type: integer, minimum: 0, default: 1}
+          floor_work: {type: integer, minimum: 0, default: 1}
+          forward_reach: {type: integer, minimum: 0, default: 1}
+          overhead_work: {type: integer, minimum: 0, default: 1}
+          walk_turn: {type: integer, minimum: 0, default: 1}
+          crouch_walk: {type: integer, minimum: 0, default: 0}
       distractors_per_subject: {type: integer, minimum: 0, default: 1}
       duration_s:
         type: array
@@ -56,7 +69,7 @@ properties:
         default: [120.0, 100.0, 60.0, 59.94, 250.0]
       smplx_fraction: {type: number, minimum: 0, maximum: 1, default: 0.35}
       val_fraction: {type: number, minimum: 0, maximum: 1, default: 0.2}
-      demo_load_kg: {$ref: "#/definitions/range", default: [5.0, 15.0]}
+      demo_load_kg: {$ref: "#/definitions/range", default: [8.0, 20.0]}
   clips:
     type: object
     additionalProperties: false
@@ -103,7 +116,7 @@ properties:
     properties:
       payload_mode: {enum: [demo, range], default: demo}
       payload_jitter: {$ref: "#/definitions/range", default: [0.8, 1.2]}
-      payload_kg: {$ref: "#/definitions/range", default: [5.0, 15.0]}
+      payload_kg: {$ref: "#/definitions/range", default: [8.0, 20.0]}
       corridor_width_m: {$ref: "#/definitions/range", default: [1.0, 1.6]}
       turn_jitter_deg: {type: number, minimum: 0, default: 5.0}
       ceiling_margin_m: {$ref: "#/definitions/range", default: [0.05, 0.15]}

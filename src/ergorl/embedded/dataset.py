@@ -17,7 +17,8 @@ from __future__ import annotations
 import json
 import logging
 import uuid
-from dataclasses import asdict, dataclass
+from collections.abc import Mapping
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -30,9 +31,16 @@ from ergorl.body.norms import ROM_NORMS_DEG, default_strength_index
 from ergorl.data.babel import RENAMED_DATASETS, stageii_name, subject_id_from_feat_p
 from ergorl.embedded.motions import ACTIVITIES, DISTRACTORS, GeneratedMotion, generate_sequence
 from ergorl.embedded.subject import SubjectHabits
+from ergorl.errors import ConfigError
 
 log = logging.getLogger(__name__)
 
+# Sequences per subject and activity (config embedded.activities): construction demand, i.e. floor-level
+# lifting and crouching twice as often as the other categories; crouch-walking only on request.
+DEFAULT_ACTIVITY_COUNTS: Mapping[str, int] = {
+    "stoop_pick": 1, "twist_lift": 1, "squat_pick": 1, "floor_work": 1, "forward_reach": 1, "overhead_work": 1,
+    "walk_turn": 1, "crouch_walk": 0,
+}
 DATASETS = ("ErgoSynth", "BioMotionLab_NTroje")  # the second exercises the renamed-folder lookup
 MISSING_FILE_SID = "999999"
 
@@ -55,17 +63,25 @@ ACTION_LABELS: dict[str, tuple[list[str], str, str]] = {
     "sit_down": (["sit"], "sit down", "sitting down on a chair"),
     "stand_up": (["stand up"], "stand up", "standing up from the chair"),
     "land": (["jump"], "land", "landing from a jump"),
+    "floor_work": (["crouch", "interact with/use object"], "crouch and work on floor",
+                   "working on the floor in a deep crouch"),
 }
 # Where an action's text depends on the activity: rising from a stoop or squat is part of it.
 ACTIVITY_ACTION_LABELS: dict[tuple[str, str], tuple[list[str], str, str]] = {
     ("stoop_pick", "straighten"): (["stand up", "bend"], "straighten up from bend", "straightening back up"),
     ("squat_pick", "stand_up"): (["stand up", "squat"], "rise from squat", "rising from a squat"),
+    ("twist_lift", "bend"): (["bend", "twist"], "bend over with twist", "bending down and twisting to the side"),
+    ("twist_lift", "pick_up"): (["take/pick something up", "bend", "twist"], "pick up object from the side",
+                                "picking something up from the floor beside the feet"),
+    ("twist_lift", "straighten"): (["stand up", "bend"], "straighten up from bend", "straightening back up"),
+    ("floor_work", "stand_up"): (["stand up", "crouch"], "rise from crouch", "rising from a crouch"),
 }
 TRANSITION = (["transition"], "transition", "transition")
 TRANSITION_HALF_S = 0.15
 # Sequence-level labels (they span the whole sequence when frame_ann is null).
 SEQUENCE_LABELS: dict[str, str] = {
-    "stoop_pick": "pick_up", "squat_pick": "squat", "forward_reach": "reach_forward",
+    "stoop_pick": "pick_up", "twist_lift": "pick_up", "squat_pick": "squat", "floor_work": "floor_work",
+    "forward_reach": "reach_forward",
     "overhead_work": "reach_overhead", "walk_turn": "turn", "crouch_walk": "crouch_walk",
     "wave": "wave", "jump": "jump", "sit_down": "sit_down",
 }
@@ -75,18 +91,25 @@ SEQUENCE_LABELS_ONLY = ("crouch_walk", "wave")  # these get frame_ann: null on e
 @dataclass(frozen=True)
 class EmbeddedSettings:
     n_subjects: int = 12
-    sequences_per_activity: int = 1
+    activities: Mapping[str, int] = field(default_factory=lambda: dict(DEFAULT_ACTIVITY_COUNTS))  # per subject
     distractors_per_subject: int = 1
     duration_s: tuple[float, float] = (14.0, 20.0)
     source_fps: tuple[float, ...] = (120.0, 100.0, 60.0, 59.94, 250.0)
     smplx_fraction: float = 0.35
     val_fraction: float = 0.2
-    demo_load_kg: tuple[float, float] = (5.0, 15.0)  # load a worker carries in a task demonstration
+    demo_load_kg: tuple[float, float] = (8.0, 20.0)  # load a worker carries in a task demonstration
+
+    def __post_init__(self) -> None:
+        unknown = sorted(set(self.activities) - set(ACTIVITIES))
+        if unknown:
+            raise ConfigError(f"embedded.activities: unknown activities {unknown}; expected some of {list(ACTIVITIES)}")
+        if not any(self.activities.values()):
+            raise ConfigError("embedded.activities: every count is 0; give at least one activity a count >= 1")
 
     @classmethod
     def from_config(cls, cfg: dict) -> "EmbeddedSettings":
-        return cls(**{**cfg, "duration_s": tuple(cfg["duration_s"]), "source_fps": tuple(cfg["source_fps"]),
-                      "demo_load_kg": tuple(cfg["demo_load_kg"])})
+        return cls(**{**cfg, "activities": dict(cfg["activities"]), "duration_s": tuple(cfg["duration_s"]),
+                      "source_fps": tuple(cfg["source_fps"]), "demo_load_kg": tuple(cfg["demo_load_kg"])})
 
 
 @dataclass(frozen=True)
@@ -192,7 +215,7 @@ def stored_path(feat_p: str, flavour: str) -> str:
 
 
 def _activities_of(settings: EmbeddedSettings, rng: np.random.Generator) -> list[str]:
-    acts = [a for a in ACTIVITIES for _ in range(settings.sequences_per_activity)]
+    acts = [a for a in ACTIVITIES for _ in range(int(settings.activities.get(a, 0)))]
     return acts + [str(d) for d in rng.choice(DISTRACTORS, settings.distractors_per_subject)]
 
 

@@ -32,6 +32,7 @@ class GaitStyle:
     lateral_sway: float  # x hip width
     pelvic_rotation: float
     bob: float  # x leg length: least dip of the pelvis at each double support (more where the legs need it)
+    carry: bool = False  # both hands hold the load in front of the body (no arm swing)
 
 
 WALK = GaitStyle(
@@ -39,7 +40,7 @@ WALK = GaitStyle(
     knee_top=np.deg2rad(15.0), pelvis_pitch=np.deg2rad(4.0), spine_flexion=np.deg2rad(3.0), neck=0.0,
     landing_lead=0.48, swing_fraction=0.80, roll_fraction=0.60, toe_off_pitch=np.deg2rad(60.0),
     swing_pitch=np.deg2rad(62.0), swing_lift=0.09, arm_swing=np.deg2rad(18.0), lateral_sway=0.20,
-    pelvic_rotation=np.deg2rad(4.0), bob=0.012,
+    pelvic_rotation=np.deg2rad(4.0), bob=0.012, carry=True,
 )
 CROUCH_WALK = GaitStyle(
     action="crouch_walk", step_length_factor=0.65, max_step_length=0.55, step_time=0.75, width_factor=1.5,
@@ -48,6 +49,8 @@ CROUCH_WALK = GaitStyle(
     swing_pitch=np.deg2rad(30.0), swing_lift=0.08, arm_swing=np.deg2rad(10.0), lateral_sway=0.25,
     pelvic_rotation=np.deg2rad(3.0), bob=0.012,
 )
+CARRY_FORWARD = 0.40  # x arm reach: carried load ahead of the shoulders
+CARRY_DROP = 0.65  # x arm reach: carried load below the shoulders
 SWING_PITCH_TIMES = (0.0, 0.20, 0.70, 1.0)  # swing fraction: toe-off pitch, peak swing pitch, flat, flat
 SWING_LIFT_KEYS = ((0.0, 0.35, 0.45, 1.0), (0.0, 1.0, 1.0, 0.0))  # swing fraction -> foot-joint lift / peak
 MIN_STEPS = 3

@@ -1,4 +1,11 @@
-"""Lifting activities: stoop and squat pick-ups of an object from near the floor and putting it down."""
+"""Lifting activities: stoop, squat and twisting pick-ups of an object from near the floor and putting it down.
+
+``stoop_pick`` and ``squat_pick`` lift from in front of the feet; ``twist_lift`` picks the object
+up beside the feet and puts it down on the other side, twisting and side-bending the trunk
+towards each spot with the feet planted (an asymmetric transfer, as when stacking blocks).
+Objects lie at floor level (a fraction of the leg length above the floor), so a stoop reaches
+60-100 deg of trunk inclination.
+"""
 
 from __future__ import annotations
 
@@ -22,14 +29,22 @@ log = logging.getLogger(__name__)
 LIFT_KNEE = (np.deg2rad(15.0), np.deg2rad(110.0))
 LIFT_PELVIS_PITCH = (np.deg2rad(72.0), np.deg2rad(30.0))
 LIFT_SPINE_FLEXION = (np.deg2rad(50.0), np.deg2rad(24.0))
-LIFT_NECK_SHARE = -0.35  # neck extension relative to the trunk inclination: looks ahead of the hands
+LIFT_NECK_FLEXION_DEG = (10.0, 35.0)  # neck flexion at the bottom: looking down at the object
 PICK_REACH = 0.90  # shoulder-hand distance at the bottom as a fraction of the arm's reach
 PICK_DEPTH_RANGE = (0.25, 1.0)
+PICK_FORWARD = (0.30, 0.45)  # x leg length: object ahead of the stance centre
+PICK_HEIGHT = (0.05, 0.30)  # x leg length: grasp height above the floor (floor-level objects)
+TWIST_BEARING_DEG = (35.0, 70.0)  # twist_lift: bearing of each spot off the facing direction
+TWIST_SHARE = 0.5  # trunk twist towards the spot, share of its bearing
+SIDE_BEND_SHARE = 0.25  # trunk side bend towards the spot, share of its bearing
+TWIST_STRATEGY = (0.15, 0.6)  # twist_lift: lift strategy range (stoop-like to half squat), shaded by the habit
 
 
 def _effective_lift_strategy(activity: str, lift_strategy: float) -> float:
-    """A stoop_pick stays stoop-like and a squat_pick squat-like, shaded by the habit."""
+    """A stoop_pick stays stoop-like, a squat_pick squat-like and a twist_lift in between, shaded by the habit."""
     s = float(np.clip(lift_strategy, 0.0, 1.0))
+    if activity == "twist_lift":
+        return _lerp(TWIST_STRATEGY, s)
     return 0.55 * s if activity == "stoop_pick" else 0.55 + 0.45 * s
 
 
@@ -37,19 +52,22 @@ def _lerp(pair: tuple[float, float], weight: float) -> float:
     return pair[0] + weight * (pair[1] - pair[0])
 
 
-def _lift_posture(strategy: float, depth: float) -> dict[str, object]:
-    """Posture channels ``depth`` (0 upright .. 1 bottom) of the way into a lift of ``strategy``."""
+def _lift_posture(strategy: float, depth: float, bearing: float = 0.0, neck_flexion: float = 0.0) -> dict[str, object]:
+    """Posture channels ``depth`` (0 upright .. 1 bottom) of the way into a lift of ``strategy``
+    towards a spot at ``bearing`` (rad, left +) off the facing direction (the trunk twists and
+    side-bends towards it), with ``neck_flexion`` (rad) at the bottom."""
     pitch, spine = depth * _lerp(LIFT_PELVIS_PITCH, strategy), depth * _lerp(LIFT_SPINE_FLEXION, strategy)
+    twist, side = depth * TWIST_SHARE * bearing, -depth * SIDE_BEND_SHARE * bearing  # side bend: + to the right
     return {
         "knee": KNEE_STAND + depth * (_lerp(LIFT_KNEE, strategy) - KNEE_STAND),
         "pelvis_pitch": pitch,
-        "spine": np.array([spine, 0.0, 0.0]),
-        "neck": LIFT_NECK_SHARE * (pitch + spine),
+        "spine": np.array([spine, twist, side]),
+        "neck": depth * neck_flexion,
     }
 
 
-def _solve_lift_depth(metrics: BodyMetrics, stance: Stance, strategy: float,
-                      handles: np.ndarray) -> tuple[float, np.ndarray]:
+def _solve_lift_depth(metrics: BodyMetrics, stance: Stance, strategy: float, handles: np.ndarray,
+                      bearing: float = 0.0) -> tuple[float, np.ndarray]:
     """Bend depth (0..1 of the bottom posture) at which the hands reach ``handles`` (2, 3).
 
     Handles out of reach even at full depth are raised towards the shoulders until they are
@@ -57,7 +75,7 @@ def _solve_lift_depth(metrics: BodyMetrics, stance: Stance, strategy: float,
     """
     def shoulders_at(depth: float, targets: np.ndarray) -> np.ndarray:
         return shoulder_positions(solve_posture(metrics, stance, hand_weight=np.ones(2), hand_target=targets,
-                                         **_lift_posture(strategy, depth)))
+                                                **_lift_posture(strategy, depth, bearing)))
 
     @functools.cache
     def excess(depth: float) -> float:
@@ -78,9 +96,12 @@ def _solve_lift_depth(metrics: BodyMetrics, stance: Stance, strategy: float,
 
 def plan_lift(activity: str, metrics: BodyMetrics, habits: SubjectHabits, rng: np.random.Generator,
                t: np.ndarray, total: float) -> ActivityPlan:
-    """Pick an object up from near the floor, hold it, put it down (``stoop_pick`` or ``squat_pick``)."""
+    """Pick an object up from near the floor, hold it, put it down (``stoop_pick``, ``squat_pick``
+    or ``twist_lift``)."""
     strategy = _effective_lift_strategy(activity, habits.lift_strategy)
-    down, up = ("bend", "straighten") if activity == "stoop_pick" else ("squat", "stand_up")
+    down, up = ("squat", "stand_up") if activity == "squat_pick" else ("bend", "straighten")
+    twisting = activity == "twist_lift"
+    side = (1.0 if rng.random() < 0.5 else -1.0) if twisting else 0.0  # twist_lift: the pick-up side
     stance = sample_stance(metrics, habits, rng)
     standing = solve_posture(metrics, stance)
     shoulders = shoulder_positions(standing)
@@ -92,36 +113,43 @@ def plan_lift(activity: str, metrics: BodyMetrics, habits: SubjectHabits, rng: n
     depths: list[float] = []
     heights: list[float] = []
 
-    def floor_handles() -> np.ndarray:
-        forward = rng.uniform(0.30, 0.45) * metrics.leg_length
-        height = rng.uniform(0.25, 0.40) * metrics.leg_length
+    def floor_handles(bearing: float) -> np.ndarray:
+        forward = rng.uniform(*PICK_FORWARD) * metrics.leg_length
+        height = rng.uniform(*PICK_HEIGHT) * metrics.leg_length
         lateral = rng.uniform(-0.04, 0.04)
-        spot = centre + forward * stance.forward + lateral * stance.left + [0.0, 0.0, height]
-        return hand_pair(spot, stance.left, half_width)
+        c, s_ = np.cos(bearing), np.sin(bearing)
+        ahead, beside = c * stance.forward + s_ * stance.left, -s_ * stance.forward + c * stance.left
+        spot = centre + forward * ahead + lateral * beside + [0.0, 0.0, height]
+        return hand_pair(spot, beside, half_width)
 
-    def bottom(handles: np.ndarray) -> dict[str, object]:
-        depth, handles = _solve_lift_depth(metrics, stance, strategy, handles)
+    def bottom(bearing: float) -> dict[str, object]:
+        depth, handles = _solve_lift_depth(metrics, stance, strategy, floor_handles(bearing), bearing)
         depths.append(depth)
         heights.append(float(handles[:, 2].mean()))
-        return {**_lift_posture(strategy, depth), "hand_weight": np.ones(2), "hand_target": handles}
+        neck = float(np.deg2rad(rng.uniform(*LIFT_NECK_FLEXION_DEG)))
+        return {**_lift_posture(strategy, depth, bearing, neck), "hand_weight": np.ones(2), "hand_target": handles}
+
+    def bearing(sign: float) -> float:
+        return sign * float(np.deg2rad(rng.uniform(*TWIST_BEARING_DEG))) if twisting else 0.0
 
     def cycle() -> list[Phase]:
         tempo = habits.tempo
-        pick, place = bottom(floor_handles()), bottom(floor_handles())
+        pick, place = bottom(bearing(side)), bottom(bearing(-side))
         upright_carry = {**_lift_posture(strategy, 0.0), "hand_weight": np.ones(2), "hand_target": carry_hands}
         upright_free = {**_lift_posture(strategy, 0.0), "hand_weight": np.zeros(2)}
         return [
             Phase(down, jitter(rng, 1.0, tempo), pick),
-            Phase("pick_up", jitter(rng, 0.4, tempo), pick, stretchable=True),
+            Phase("pick_up", jitter(rng, 1.8, tempo), pick, stretchable=True),  # grasping, freeing the object
             Phase(up, jitter(rng, 1.1, tempo), upright_carry),
-            Phase("stand", jitter(rng, 0.6, tempo), upright_carry, stretchable=True),  # holding the object
+            Phase("stand", jitter(rng, 0.4, tempo), upright_carry, stretchable=True),  # holding the object
             Phase(down, jitter(rng, 0.9, tempo), place),
-            Phase(down, jitter(rng, 0.3, tempo), place),  # putting it down
+            Phase(down, jitter(rng, 1.2, tempo), place),  # placing it
             Phase(up, jitter(rng, 1.0, tempo), upright_free),
-            Phase("stand", jitter(rng, 0.6, tempo), upright_free),
+            Phase("stand", jitter(rng, 0.4, tempo), upright_free),
         ]
 
     schedule, cycles = cyclic_schedule(stance, rng, cycle, total)
-    params = {"lift_strategy_effective": strategy, "cycles": cycles, "depth_mean": float(np.mean(depths[: 2 * cycles])),
+    params = {"lift_strategy_effective": strategy, "cycles": cycles, "twist_side": side if twisting else 0.0,
+              "depth_mean": float(np.mean(depths[: 2 * cycles])),
               "hand_height_mean": float(np.mean(heights[: 2 * cycles]))}
     return schedule_plan(metrics, stance, schedule, t, params)

@@ -5,8 +5,8 @@ This module names the activities and distractors and generates a sequence of any
 (:mod:`.profiles`), phase schedules (:mod:`.schedule`), subject habits and body metrics
 (:mod:`.subject`), body plans (:mod:`.plan`), the IK and balance solver (:mod:`.solver`),
 standing postures (:mod:`.stance`) and one planner module per activity family
-(:mod:`.lifting`, :mod:`.reaching`, :mod:`.overhead`, :mod:`.gait` / :mod:`.walking`,
-:mod:`.distractors`).
+(:mod:`.lifting`, :mod:`.floorwork`, :mod:`.reaching`, :mod:`.overhead`, :mod:`.gait` /
+:mod:`.walking`, :mod:`.distractors`).
 
 A stand-in for licensed AMASS motion capture: every sequence is built in the world from a few
 smooth functions of time (foot placements, pelvis path, trunk posture, hand targets), then
@@ -37,7 +37,7 @@ Action vocabulary of the segments (:data:`.schedule.ACTION_VOCABULARY`):
 grasping at the bottom; ``straighten`` rising from a stoop; ``squat`` squatting down;
 ``stand_up`` rising from a squat, a crouch or a chair; ``crouch`` lowering into a crouch (also
 the countermovement of a jump); ``reach_forward`` reaching out, holding and returning;
-``reach_overhead`` raising / lowering the arms; ``overhead_work`` working with raised hands;
+``reach_overhead`` raising / lowering the arms; ``overhead_work`` working with raised hands; ``floor_work`` working at floor level in a crouch;
 ``walk``; ``turn`` walking through a corner; ``crouch_walk``; ``wave``; ``jump`` push-off
 and flight; ``land`` landing and absorbing; ``sit_down`` lowering onto and sitting on a chair.
 """
@@ -54,6 +54,7 @@ import numpy as np
 
 from ergorl.embedded import kinematics as kin
 from ergorl.embedded.distractors import plan_jump, plan_sit, plan_wave
+from ergorl.embedded.floorwork import plan_floor_work
 from ergorl.embedded.lifting import plan_lift
 from ergorl.embedded.overhead import plan_overhead
 from ergorl.embedded.plan import CONTACT_FLAT, CONTACT_SWING, BodyPlan
@@ -69,7 +70,8 @@ __all__ = ["ACTIVITIES", "DISTRACTORS", "MIN_DURATION_S", "GeneratedMotion", "Mo
 
 log = logging.getLogger(__name__)
 
-ACTIVITIES: tuple[str, ...] = ("stoop_pick", "squat_pick", "forward_reach", "overhead_work", "walk_turn", "crouch_walk")
+ACTIVITIES: tuple[str, ...] = ("stoop_pick", "twist_lift", "squat_pick", "floor_work", "forward_reach", "overhead_work",
+                               "walk_turn", "crouch_walk")
 DISTRACTORS: tuple[str, ...] = ("wave", "jump", "sit_down")
 MIN_DURATION_S = 8.0  # every activity fits one (if need be, quicker) cycle between its standing phases
 IK_RESIDUAL_WARN = 1e-4  # m
@@ -91,7 +93,9 @@ class GeneratedMotion:
 
 _PLANNERS: Mapping[str, Callable[..., ActivityPlan]] = MappingProxyType({
     "stoop_pick": functools.partial(plan_lift, "stoop_pick"),
+    "twist_lift": functools.partial(plan_lift, "twist_lift"),
     "squat_pick": functools.partial(plan_lift, "squat_pick"),
+    "floor_work": plan_floor_work,
     "forward_reach": plan_forward_reach,
     "overhead_work": plan_overhead,
     "walk_turn": functools.partial(plan_gait, "walk_turn"),

@@ -1,4 +1,5 @@
-"""Overhead work: raise the hands to the subject's preferred height above the shoulders and work there."""
+"""Overhead work: raise the hands above the head (to a height set by the subject's reach habit),
+lean back and look up, and work there (drilling or fixing at a ceiling)."""
 
 from __future__ import annotations
 
@@ -15,7 +16,11 @@ from ergorl.embedded.subject import BodyMetrics, SubjectHabits
 
 OVERHEAD_WORK_AMPLITUDE = 0.03  # m, side-to-side "work" motion of the raised hands
 OVERHEAD_MIN_FORWARD = 0.12  # x arm reach: raised hands stay a little in front of the shoulders
-OVERHEAD_TIMING = HoldTiming("reach_overhead", "overhead_work", move=0.9, hold=2.5, back=0.8, rest=1.5,
+OVERHEAD_HEIGHT = (1.0, 1.15)  # x stature: the work spot, from the lowest to the highest reach habit
+REACH_HEIGHT_HABITS = (0.6, 1.25)  # the range of SubjectHabits.reach_height
+OVERHEAD_TRUNK_EXTENSION_DEG = (5.0, 15.0)  # leaning back under the work
+OVERHEAD_NECK_EXTENSION_DEG = (25.0, 45.0)  # looking up at the hands
+OVERHEAD_TIMING = HoldTiming("reach_overhead", "overhead_work", move=0.9, hold=4.0, back=0.8, rest=0.8,
                              hold_spread=0.3)
 
 
@@ -43,9 +48,11 @@ def plan_overhead(metrics: BodyMetrics, habits: SubjectHabits, rng: np.random.Ge
     stance = sample_stance(metrics, habits, rng)
     arms = working_arms(habits, rng)
     up = np.array([0.0, 0.0, 1.0])
-    wish = habits.reach_height * metrics.stature
-    posture = {"collar": np.deg2rad(12.0) * arms, "spine": np.array([np.deg2rad(-4.0), 0.0, 0.0]),
-               "neck": np.deg2rad(-30.0) * float(np.clip((wish / metrics.stature - 0.7) / 0.4, 0.2, 1.0))}
+    habit = float(np.clip((habits.reach_height - REACH_HEIGHT_HABITS[0]) / np.ptp(REACH_HEIGHT_HABITS), 0.0, 1.0))
+    wish = (OVERHEAD_HEIGHT[0] + habit * np.ptp(OVERHEAD_HEIGHT)) * metrics.stature
+    posture = {"collar": np.deg2rad(12.0) * arms,
+               "spine": np.array([-np.deg2rad(rng.uniform(*OVERHEAD_TRUNK_EXTENSION_DEG)), 0.0, 0.0]),
+               "neck": -np.deg2rad(rng.uniform(*OVERHEAD_NECK_EXTENSION_DEG))}
     shoulders = shoulder_positions(solve_posture(metrics, stance, **posture))
     targets, reached = overhead_hand_targets(shoulders, wish, stance.forward, stance.left,
                                              metrics.arm_length, bool(arms.all()))

@@ -20,6 +20,11 @@ from ergorl.embedded.stance import (
 from ergorl.embedded.subject import BodyMetrics, SubjectHabits
 
 REACH_FRACTION = 0.92  # target distance / arm reach for reaches and overhead work
+REACH_PELVIS_PITCH_DEG = (10.0, 30.0)  # forward reach: leaning over a bench or into a low shelf
+REACH_SPINE_FLEXION_DEG = (15.0, 40.0)
+REACH_NECK_DEG = (-10.0, 25.0)  # neck flexion (< 0: looking ahead, > 0: down at the hands)
+REACH_DOWN_DEG = (10.0, 45.0)  # the reach's direction below the horizontal
+REACH_BEARING_DEG = 40.0  # the reach's direction up to this far to either side (the trunk twists half)
 MANIPULATION_AMPLITUDE = 0.015  # m, small hand motion while holding a forward reach
 WORK_FREQUENCY = 1.2  # Hz at tempo 1
 
@@ -45,7 +50,7 @@ class HoldTiming:
 
     The cycle moves to the task pose (``move``), ramps the work motion in (``ramp``, not
     jittered), holds (``hold``, stretchable, +-``hold_spread``), ramps it out, moves back
-    (``back``) and stands (``rest``, +-30 %).
+    (``back``, labelled ``back_action``, by default the move's label) and stands (``rest``, +-30 %).
     """
 
     move_action: str
@@ -56,6 +61,7 @@ class HoldTiming:
     rest: float
     ramp: float = 0.3
     hold_spread: float = 0.15
+    back_action: str | None = None
 
 
 def hold_cycle(rng: np.random.Generator, tempo: float, timing: HoldTiming, pose: Mapping[str, object],
@@ -67,27 +73,29 @@ def hold_cycle(rng: np.random.Generator, tempo: float, timing: HoldTiming, pose:
         Phase(timing.hold_action, jitter(rng, timing.hold, tempo, timing.hold_spread), {"work": 1.0},
               stretchable=True),
         Phase(timing.hold_action, timing.ramp, {"work": 0.0}),
-        Phase(timing.move_action, jitter(rng, timing.back, tempo), rest),
+        Phase(timing.back_action or timing.move_action, jitter(rng, timing.back, tempo), rest),
         Phase("stand", jitter(rng, timing.rest, tempo, 0.3), rest),
     ]
 
 
-REACH_TIMING = HoldTiming("reach_forward", "reach_forward", move=1.0, hold=1.2, back=0.9, rest=0.9)
+REACH_TIMING = HoldTiming("reach_forward", "reach_forward", move=1.0, hold=3.0, back=0.9, rest=0.6, hold_spread=0.3)
 
 
 def plan_forward_reach(metrics: BodyMetrics, habits: SubjectHabits, rng: np.random.Generator,
                         t: np.ndarray, total: float) -> ActivityPlan:
-    """Reach forward and a little down with the working arm(s), hold with small motions, return."""
+    """Reach forward and down (to one side, twisting) with the working arm(s), hold with small motions, return."""
     stance = sample_stance(metrics, habits, rng)
     arms = working_arms(habits, rng)
     up = np.array([0.0, 0.0, 1.0])
 
     def reach_pose() -> dict[str, object]:
-        posture = {"pelvis_pitch": np.deg2rad(rng.uniform(6.0, 16.0)),
-                   "spine": np.array([np.deg2rad(rng.uniform(10.0, 25.0)), 0.0, 0.0]),
-                   "knee": np.deg2rad(rng.uniform(6.0, 14.0)), "neck": np.deg2rad(-8.0)}
-        down = np.deg2rad(rng.uniform(5.0, 30.0))
-        direction = np.cos(down) * stance.forward - np.sin(down) * up
+        bearing = np.deg2rad(rng.uniform(-REACH_BEARING_DEG, REACH_BEARING_DEG))
+        posture = {"pelvis_pitch": np.deg2rad(rng.uniform(*REACH_PELVIS_PITCH_DEG)),
+                   "spine": np.array([np.deg2rad(rng.uniform(*REACH_SPINE_FLEXION_DEG)), 0.5 * bearing, 0.0]),
+                   "knee": np.deg2rad(rng.uniform(6.0, 20.0)), "neck": np.deg2rad(rng.uniform(*REACH_NECK_DEG))}
+        down = np.deg2rad(rng.uniform(*REACH_DOWN_DEG))
+        ahead = np.cos(bearing) * stance.forward + np.sin(bearing) * stance.left
+        direction = np.cos(down) * ahead - np.sin(down) * up
         medial = np.stack([-stance.left, stance.left]) * (0.15 if arms.all() else 0.0)
         targets = np.zeros((2, 3))
         shoulders = shoulder_positions(solve_posture(metrics, stance, **posture))

@@ -17,7 +17,7 @@ from ergorl.embedded.profiles import Keyframes
 
 ACTION_VOCABULARY: tuple[str, ...] = (
     "stand", "bend", "pick_up", "straighten", "squat", "crouch", "reach_forward", "reach_overhead",
-    "overhead_work", "walk", "turn", "crouch_walk", "wave", "jump", "land", "sit_down", "stand_up",
+    "overhead_work", "walk", "turn", "crouch_walk", "wave", "jump", "land", "sit_down", "stand_up", "floor_work",
 )
 
 

@@ -15,7 +15,7 @@ from scipy.ndimage import gaussian_filter1d, minimum_filter1d
 
 from ergorl.embedded import kinematics as kin
 from ergorl.embedded.gait import (
-    CROUCH_WALK, GAIT_ENVELOPE_WINDOW, GAIT_REACH_MARGIN, MIN_STEPS, SWING_LIFT_KEYS, SWING_PITCH_TIMES, TIME_GRID_DT,
+    CARRY_DROP, CARRY_FORWARD, CROUCH_WALK, GAIT_ENVELOPE_WINDOW, GAIT_REACH_MARGIN, MIN_STEPS, SWING_LIFT_KEYS, SWING_PITCH_TIMES, TIME_GRID_DT,
     TRUNK_COUNTER_ROTATION, TURN_ANGLE_DEG, TURN_PROFILE_STRETCH, TURN_RADIUS, WALK, Footstep, GaitStyle, WalkPath,
 )
 from ergorl.embedded.plan import CONTACT_FLAT, CONTACT_SWING, CONTACT_TOE, BodyPlan, FootTracks, HandPlan
@@ -269,9 +269,24 @@ class GaitPlanner:
         return BodyPlan(
             pelvis_xy=xy, heading=heading, pelvis_pitch=posture["pelvis_pitch"](t), spine=spine,
             neck=posture["neck"](t), collar=np.zeros((n, 2)), feet=self.feet(t),
-            hands=HandPlan(self.arm_swing(t), np.zeros((n, 2)), np.zeros((n, 2, 3))),
-            balance=self.balance(t), pelvis_height=self.pelvis_height(t),
+            hands=self.hands(t, xy, heading), balance=self.balance(t), pelvis_height=self.pelvis_height(t),
         )
+
+    def hands(self, t: np.ndarray, pelvis_xy: np.ndarray, heading: np.ndarray) -> HandPlan:
+        """Swinging relaxed arms, or (``style.carry``) both hands holding the load in front of the
+        body, at a fixed place relative to the pelvis and heading."""
+        n = t.shape[0]
+        if not self.style.carry:
+            return HandPlan(self.arm_swing(t), np.zeros((n, 2)), np.zeros((n, 2, 3)))
+        forward, left = heading_frame(heading)
+        skeleton, arm = self.metrics.skeleton, self.metrics.arm_length
+        shoulder_rise = float(np.mean([skeleton.offset(kin.JOINT_INDEX[f"{s}_shoulder"])[1] for s in kin.SIDES]))
+        centre = np.concatenate([pelvis_xy, self.pelvis_height(t)[:, None]], axis=1)
+        centre = centre + CARRY_FORWARD * arm * forward
+        centre[:, 2] += shoulder_rise - CARRY_DROP * arm
+        half_width = 0.4 * self.metrics.shoulder_width
+        target = np.stack([centre + half_width * left, centre - half_width * left], axis=1)
+        return HandPlan(np.zeros((n, 2)), np.ones((n, 2)), target)
 
     def params(self) -> dict[str, float]:
         """Sampled parameters of the walk (turn angle, step length and time, steps, path length, heading)."""

@@ -14,7 +14,7 @@ from ergorl.outputs import PerClipOutputs
 from ergorl.parallel import map_isolated
 from ergorl.rates import CONTROL_FPS
 from ergorl.sim.contacts import static_support_frames
-from ergorl.sim.retarget import KEYPOINTS, hinge_ranges, ik_model, solve_clip
+from ergorl.sim.retarget import KEYPOINTS, hinge_ranges, ik_model, smpl_head_orientations, solve_clip
 from ergorl.sim.tables import HINGE_QPOS, KEY_SITES
 
 __all__ = ["SKIPPED_COLUMNS", "phase_indices", "retarget_clips"]
@@ -34,7 +34,7 @@ def _retarget_one(args: tuple[dict, str, float, str]) -> dict:
     row, model_xml, foot_m, out_path = args
     model = ik_model(model_xml, foot_m)
     clip = load_clip(row["path"])
-    result = solve_clip(model, clip.joints)
+    result = solve_clip(model, clip.joints, smpl_head_orientations(clip.root_orient, clip.pose_body))
     lo, hi = hinge_ranges(model)
     hinges = result.qpos[:, HINGE_QPOS]
     violations = int(np.sum((hinges < lo) | (hinges > hi)))

@@ -8,7 +8,10 @@ Per clip (30 Hz SMPL joints, z-up metres):
    humanoid's joint centres (hips, knees, ankles, shoulders, elbows, wrists, head, toes),
    orientation targets for the pelvis and the torso built from the SMPL hips, spine and
    shoulders and for the feet (level sideways), a small posture task towards the previous frame (temporal smoothness), and
-   `ConfigurationLimit` (hard joint-limit constraints, the subject's narrowed ranges). Each frame
+   `ConfigurationLimit` (hard joint-limit constraints, the subject's narrowed ranges). The head's
+   orientation target is SMPL's own head rotation (the pose parameters composed along the spine),
+   not a frame from joint positions: SMPL's head joint sits ahead of its neck joint, so matching
+   positions alone would read a neutral head as ~11 deg of neck flexion. Each frame
    is warm-started from the previous one; the first frame is iterated to convergence.
 3. **Floor-height correction**: one vertical shift per clip puts the lowest sole point of the
    clip on the floor (z = 0): stance feet on the floor, nothing below it, no per-frame pops.
@@ -34,7 +37,7 @@ from ergorl.rates import CONTROL_DT_S, CONTROL_FPS
 from ergorl.smpl.skeleton import JOINT_INDEX as J
 from ergorl.sim.standing import stand_qpos
 from ergorl.sim.tables import (
-    FREE_JOINT_NV, HINGE_QPOS, JOINT_NAMES, KEY_SITES, ROOT_QVEL, ROOT_XY, ROOT_Z, SOLE_GEOMS, box_corners,
+    HINGE_QPOS, JOINT_NAMES, KEY_SITES, ROOT_QVEL, ROOT_XY, ROOT_Z, SOLE_GEOMS, box_corners,
 )
 
 log = logging.getLogger(__name__)
@@ -44,9 +47,9 @@ DAMPING = 1e-2
 FIRST_FRAME_ITERATIONS = 60
 ITERATIONS_PER_FRAME = 4
 POSTURE_COST = 0.05  # pull towards the previous frame's solution (smoothness, null space)
-# Hip ab/adduction and rotation get a stiffer pull: near full hip flexion the x-y-z hinge chain
-# approaches gimbal lock and IK would otherwise swing them to fake flexion beyond the ROM limit.
-STIFF_POSTURE_COST = {"hip_x": 1.0, "hip_z": 1.0}
+# (No stiffer pull on the hips' ab/adduction and rotation any more: it held them against the
+# gimbal lock of an x-y-z chain at full hip flexion; the flexion-first chain has none there, and
+# without it the keypoint error fell from 0.98 to 0.84 cm on 20 lifting and crouching clips.)
 ORIENTATION_COST = 0.5
 FOOT_LEVEL_COST = 0.3  # soles level sideways, yawed along the SMPL foot (ankle and toe fix the rest)
 # humanoid site -> (SMPL joint or "hip_centre", position cost). Sites are added to a private
@@ -59,6 +62,9 @@ TARGETS: dict[str, tuple[str, float]] = {
     "head_centre": ("head", 1.0),
 }
 KEYPOINTS: tuple[str, ...] = tuple(TARGETS)
+HEAD_CHAIN = ("spine1", "spine2", "spine3", "neck", "head")  # SMPL joints from the pelvis to the head
+# Columns: the humanoid's body axes (forward, left, up) in SMPL's canonical axes (x left, y up, z forward).
+SMPL_TO_BODY_AXES = np.array([[0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [1.0, 0.0, 0.0]])
 HEAD_CENTRE_Z = 0.175  # head sphere centre above the neck joint in the reference humanoid
 TOE_DIRECTION = np.array([0.9, 0.0, -0.44])  # SMPL rest ankle -> foot joint: forward and down
 
@@ -122,6 +128,18 @@ def smpl_targets(joints: np.ndarray) -> tuple[np.ndarray, dict[str, np.ndarray]]
     return positions, {"pelvis": pelvis, "torso": torso, **feet}
 
 
+def smpl_head_orientations(root_orient: np.ndarray, pose_body: np.ndarray) -> np.ndarray:
+    """World rotations (T, 3, 3) of SMPL's head in the humanoid's body axes, from AMASS
+    ``root_orient`` (T, 3) and ``pose_body`` (T, 63): the local rotations composed along
+    :data:`HEAD_CHAIN` (a neutral head, all rotations zero, is level and faces forward)."""
+    rotation = Rotation.from_rotvec(np.asarray(root_orient, dtype=float))
+    pose = np.asarray(pose_body, dtype=float)
+    for name in HEAD_CHAIN:
+        j = J[name]
+        rotation = rotation * Rotation.from_rotvec(pose[:, 3 * (j - 1): 3 * j])
+    return rotation.as_matrix() @ SMPL_TO_BODY_AXES
+
+
 def ik_model(model_xml: str | Path, foot_m: float) -> mujoco.MjModel:
     """The subject's humanoid with retargeting sites at its joint centres (a private copy)."""
     spec = mujoco.MjSpec.from_file(str(model_xml))
@@ -143,10 +161,6 @@ def posture_costs(model: mujoco.MjModel) -> np.ndarray:
     """Per-DoF cost of the posture task (zero on the free root)."""
     cost = np.full(model.nv, POSTURE_COST)
     cost[ROOT_QVEL] = 0.0
-    for i, name in enumerate(JOINT_NAMES):
-        for suffix, value in STIFF_POSTURE_COST.items():
-            if name.endswith(suffix):
-                cost[FREE_JOINT_NV + i] = value
     return cost
 
 
@@ -157,10 +171,13 @@ def hinge_ranges(model: mujoco.MjModel) -> tuple[np.ndarray, np.ndarray]:
     return rng[:, 0], rng[:, 1]
 
 
-def solve_clip(model: mujoco.MjModel, joints: np.ndarray) -> RetargetResult:
-    """Retarget one clip of SMPL joints (T, 24, 3) onto ``model`` (from :func:`ik_model`)."""
+def solve_clip(model: mujoco.MjModel, joints: np.ndarray, head_orientations: np.ndarray | None = None) -> RetargetResult:
+    """Retarget one clip of SMPL joints (T, 24, 3) onto ``model`` (from :func:`ik_model`), with
+    the head's world orientations (T, 3, 3, :func:`smpl_head_orientations`) as a target if given."""
     joints, heading = normalise_root(joints)
     positions, rotations = smpl_targets(joints)
+    if head_orientations is not None:
+        rotations["head"] = Rotation.from_euler("z", -heading).as_matrix() @ np.asarray(head_orientations, dtype=float)
     config = mink.Configuration(model)
     q0 = stand_qpos(model)
     q0[ROOT_XY] = positions[0, 0, :2]  # over the first hip centre, at the standing height

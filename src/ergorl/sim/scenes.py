@@ -50,7 +50,7 @@ class SceneSettings:
 
     payload_mode: str = "demo"
     payload_jitter: tuple[float, float] = (0.8, 1.2)
-    payload_kg: tuple[float, float] = (5.0, 15.0)
+    payload_kg: tuple[float, float] = (8.0, 20.0)
     corridor_width_m: tuple[float, float] = (1.0, 1.6)
     turn_jitter_deg: float = 5.0
     ceiling_margin_m: tuple[float, float] = (0.05, 0.15)
