@@ -29,6 +29,15 @@ The target is a fixed function of two features (``reba_smooth_last`` and
 teacher fuses REBA cues and L5/S1 proxies), so the teacher's mean tracking the target measures
 the fit of the diffusion model, and the label noise is what it must learn beyond that.
 
+One definition, two callers: the per-frame terms (:func:`frame_terms`: the REBA cues and the
+smooth REBA without the activity point, with the frame's own support and with bilateral support)
+depend on one frame only; :func:`aggregate_windows` turns time-ordered per-frame arrays of ``n``
+windows (:class:`WindowArrays`, ``(n, H, ...)``) into ``(n, N_FEATURES)`` features and the rule
+targets, vectorised over the windows (the discrete REBA too: :func:`discrete_reba_of_cue_arrays`).
+:func:`window_features` is that with ``n = 1`` for one :class:`FrameBlock`; the per-step risk
+tracker (:mod:`ergorl.risk.tracker`) computes the per-frame terms once per pushed frame and
+aggregates its ring buffers of all environments at once.
+
 :class:`FeatureSpec` is the contract of these features: the feature names, H, the window stride,
 the payload coupling, the control step, the tail threshold and the lumbar limits. Every function
 that computes features takes it (no silent defaults); ``windows.npz``, ``teacher.pt`` and
@@ -47,7 +56,8 @@ import numpy as np
 from ergorl.errors import ConfigError
 from ergorl.rates import CONTROL_DT_S
 from ergorl.risk import reba
-from ergorl.risk.posture import CUE_INDEX, CUE_NAMES, posture_cues
+from ergorl.risk.posture import BODIES, CUE_INDEX, CUE_NAMES, FRAMES, posture_cues
+from ergorl.sim.frames import FrameTable
 from ergorl.sim.tables import JOINT_NAMES
 
 SCENE_KINDS: tuple[str, ...] = ("corridor_corner", "low_clearance", "target_region")
@@ -57,6 +67,7 @@ SEX_CODE = {"male": 1.0, "female": 0.0, "neutral": 0.5}
 RAPID_CHANGE_DEG = 30.0  # trunk-flexion range within a window that counts as a rapid, large change
 LUMBAR_STEP_N = 200.0
 REBA_MIN, REBA_MAX = 1.0, 15.0
+PELVIS = BODIES.index("pelvis")  # xpos row of the pelvis (its height is a context feature)
 
 
 def to_unit(risk: np.ndarray) -> np.ndarray:
@@ -95,6 +106,21 @@ class FrameBlock:
 
     def arrays(self) -> dict[str, np.ndarray]:
         return {f.name: getattr(self, f.name) for f in fields(self)}
+
+    @classmethod
+    def from_table(cls, table: FrameTable) -> "FrameBlock":
+        """The frames of an executor frame table (views, no copy); its bodies must be
+        :data:`~ergorl.risk.posture.BODIES` and :data:`~ergorl.risk.posture.FRAMES`."""
+        require_posture_bodies(table)
+        return cls(table.joint_angles, table.joint_velocities, table.xpos, table.xmat, table.feet_on_floor,
+                   table.compression_n, table.flexion_moment_nm, table.axial_force_n, table.com_margin_m)
+
+
+def require_posture_bodies(table: FrameTable) -> None:
+    """Raise ValueError unless ``table`` records the bodies and frames that the posture cues read."""
+    if tuple(table.bodies) != BODIES or tuple(table.frames) != FRAMES:
+        raise ValueError(f"a frame table for risk features records the bodies {BODIES} and frames {FRAMES}, "
+                         f"got {table.bodies} and {table.frames}")
 
 
 @dataclass(frozen=True)
@@ -257,6 +283,114 @@ def subject_vector(subject: Mapping[str, Any]) -> np.ndarray:
     return np.array([*values, SEX_CODE.get(str(subject.get("gender", "neutral")), 0.5)])
 
 
+def discrete_reba_of_cue_arrays(cues: np.ndarray, load_kg: np.ndarray, activity: np.ndarray,
+                                coupling: int = 0) -> np.ndarray:
+    """Discrete REBA of frames' cues (n, n_cues), vectorised: both arms, the worse Group B
+    carried; equals :func:`discrete_reba_of_cues` frame by frame (property-tested)."""
+    c = lambda name: cues[..., CUE_INDEX[name]]  # noqa: E731
+    score_a = reba.score_a_array(c("trunk_flexion"), c("trunk_side_bend"), c("trunk_twist"), c("neck_flexion"),
+                                 c("neck_side_bend"), c("neck_twist"), c("knee_flexion"), c("bilateral_support") > 0.5,
+                                 load_kg)
+    score_b = np.maximum(*(reba.score_b_array(c(f"{side}_upper_arm_flexion"), c(f"{side}_upper_arm_abduction"),
+                                              c(f"{side}_elbow_flexion"), coupling=coupling)
+                           for side in ("right", "left")))
+    return reba.table_c_array(score_a, score_b) + np.asarray(activity, dtype=int)
+
+
+def smooth_reba_terms(cues: np.ndarray, load_kg: float | np.ndarray, coupling: float = 0.0) -> np.ndarray:
+    """Smooth REBA without the activity point of frames' cues (F, n_cues), (F, 2): column 0 with
+    the frames' own bilateral support, column 1 with bilateral support (the walking override);
+    both arms scored, the worse one carried. ``load_kg``: a number or one per frame (F,). Adding
+    a window's activity gives :func:`smooth_reba_of_cues` exactly (the activity is an additive
+    term, and max(a, b) + x = max(a + x, b + x) in floating point too)."""
+    c = lambda name: cues[:, CUE_INDEX[name]]  # noqa: E731
+    support = np.stack([c("bilateral_support"), np.ones(len(cues))])  # (2, F)
+    per_arm = [reba.reba_smooth(c("trunk_flexion"), c("trunk_side_bend"), c("trunk_twist"), c("neck_flexion"),
+                                c("neck_side_bend"), c("neck_twist"), c("knee_flexion"), support,
+                                c(f"{side}_upper_arm_flexion"), c(f"{side}_upper_arm_abduction"),
+                                c(f"{side}_elbow_flexion"), load_kg, coupling=coupling, activity=0.0)
+               for side in ("right", "left")]
+    return np.maximum(*per_arm).T
+
+
+def frame_terms(xpos: np.ndarray, xmat: np.ndarray, feet_on_floor: np.ndarray, load_kg: float | np.ndarray,
+                coupling: int) -> tuple[np.ndarray, np.ndarray]:
+    """The per-frame terms of F frames, each a function of its own frame only: the REBA cues
+    (F, n_cues) (:func:`~ergorl.risk.posture.posture_cues`, the frame's own support) and
+    :func:`smooth_reba_terms` (F, 2)."""
+    cues = posture_cues(xpos, xmat, feet_on_floor)
+    return cues, smooth_reba_terms(cues, load_kg, coupling)
+
+
+@dataclass(frozen=True)
+class WindowArrays:
+    """What the features of ``n`` windows of ``H`` frames are computed from: per-frame arrays in
+    time order (oldest first), last-frame values and the episode context (views are fine)."""
+
+    joint_velocities: np.ndarray  # (n, H, 28) rad/s
+    cues: np.ndarray  # (n, H, n_cues) frame_terms' cues (the frames' own support)
+    smooth: np.ndarray  # (n, H, 2) frame_terms' smooth REBA without activity
+    feet_on_floor: np.ndarray  # (n, H, 2) bool (or 0/1)
+    compression_n: np.ndarray  # (n, H)
+    flexion_moment_nm: np.ndarray  # (n, H)
+    com_margin_m: np.ndarray  # (n, H)
+    joint_angles_last: np.ndarray  # (n, 28) rad
+    axial_force_last_n: np.ndarray  # (n,)
+    pelvis_height_last_m: np.ndarray  # (n,)
+    payload_kg: np.ndarray  # (n,)
+    scene: np.ndarray  # (n, len(SCENE_KINDS)) one-hot
+    subject: np.ndarray  # (n, len(SUBJECT_FIELDS) + 1) subject_vector
+
+
+@dataclass(frozen=True)
+class WindowBatch:
+    """Features and rule targets of ``n`` windows."""
+
+    features: np.ndarray  # (n, N_FEATURES) float64
+    rule_risk: np.ndarray  # (n,) smooth, 1..15
+    rule_reba: np.ndarray  # (n,) int, discrete REBA of the last frame, 1..15
+
+
+def aggregate_windows(w: WindowArrays, spec: "FeatureSpec") -> WindowBatch:
+    """The features (:data:`FEATURE_NAMES` order) and rule targets of ``n`` windows: the one
+    definition of the window features (see the module docstring for what each block holds)."""
+    n, frames = w.compression_n.shape
+    if frames != spec.window_frames:
+        raise ValueError(f"a window has {spec.window_frames} frames (feature spec), got {frames}")
+    walking = np.asarray(w.feet_on_floor, dtype=bool).any(axis=1).all(axis=1)  # each foot down at some point
+    cues = np.array(w.cues, dtype=float)  # a copy: the walking override below
+    cues[walking, :, CUE_INDEX["bilateral_support"]] = 1.0  # REBA: walking counts as bilateral weight bearing
+    activity = (np.ptp(cues[:, :, CUE_INDEX["trunk_flexion"]], axis=1) > RAPID_CHANGE_DEG).astype(float)
+    smooth = np.where(walking[:, None], w.smooth[:, :, 1], w.smooth[:, :, 0]) + activity[:, None]
+    discrete = discrete_reba_of_cue_arrays(cues[:, -1], w.payload_kg, activity.astype(int), spec.coupling)
+    v = np.asarray(w.joint_velocities, dtype=float)
+    acc = np.diff(v, axis=1) / spec.control_dt_s if frames > 1 else np.zeros_like(v)
+    comp = np.asarray(w.compression_n, dtype=float) / 1000.0
+    moment = np.asarray(w.flexion_moment_nm, dtype=float) / 1000.0
+    margin = np.asarray(w.com_margin_m, dtype=float)
+    margin = np.where(np.isfinite(margin), margin, -1.0)  # no support at all: far outside
+    column = lambda x: np.asarray(x, dtype=float).reshape(n, 1)  # noqa: E731
+    features = np.concatenate([
+        w.joint_angles_last, np.abs(v).mean(1), v[:, -1], np.sqrt((acc**2).mean(1)),  # skeleton
+        cues[:, -1], cues.mean(1), cues.max(1), smooth[:, -1:], column(smooth.mean(1)), column(smooth.max(1)),
+        column(discrete), column(activity),  # reba
+        comp[:, -1:], column(comp.mean(1)), column(comp.max(1)), moment[:, -1:], column(moment.max(1)),
+        column(np.asarray(w.axial_force_last_n, dtype=float) / 1000.0),  # lumbar
+        column(w.payload_kg), w.scene, margin[:, -1:], column(margin.min(1)), column(w.pelvis_height_last_m),  # context
+        w.subject], axis=1)
+    assert features.shape == (n, N_FEATURES)
+    compression_last = np.asarray(w.compression_n, dtype=float)[:, -1]
+    rule = np.clip(smooth[:, -1] + lumbar_points(compression_last, spec), REBA_MIN, REBA_MAX)
+    return WindowBatch(features, rule, discrete)
+
+
+def scene_one_hot(scene_kind: str) -> np.ndarray:
+    """(len(SCENE_KINDS),) one-hot of a scene kind; an unknown kind is a ValueError."""
+    if scene_kind not in SCENE_KINDS:
+        raise ValueError(f"unknown scene kind {scene_kind!r}; known: {SCENE_KINDS}")
+    return np.array([float(scene_kind == k) for k in SCENE_KINDS])
+
+
 @dataclass(frozen=True)
 class WindowRisk:
     """A window's features and its rule-based targets."""
@@ -267,32 +401,19 @@ class WindowRisk:
 
 
 def window_features(block: FrameBlock, context: EpisodeContext, spec: "FeatureSpec") -> WindowRisk:
-    """Features and rule targets of one window (all ``spec.window_frames`` frames of ``block``)."""
+    """Features and rule targets of one window (all ``spec.window_frames`` frames of ``block``):
+    :func:`frame_terms` of its frames and :func:`aggregate_windows` with one window."""
     if len(block) != spec.window_frames:
         raise ValueError(f"a window has {spec.window_frames} frames (feature spec), got {len(block)}")
-    coupling = spec.coupling
-    cues = posture_cues(block.xpos, block.xmat, block.feet_on_floor)
-    walking = bool(np.asarray(block.feet_on_floor, dtype=bool).any(axis=0).all())  # each foot down at some point
-    if walking:  # REBA: walking counts as bilateral weight bearing
-        cues[:, CUE_INDEX["bilateral_support"]] = 1.0
-    activity = activity_score(cues)
-    smooth = smooth_reba_of_cues(cues, context.payload_kg, activity, coupling)
-    discrete = discrete_reba_of_cues(cues[-1], context.payload_kg, int(activity), coupling)
-    v = np.asarray(block.joint_velocities, dtype=float)
-    acc = np.diff(v, axis=0) / spec.control_dt_s if len(v) > 1 else np.zeros_like(v)
-    skeleton = np.concatenate([block.joint_angles[-1], np.abs(v).mean(0), v[-1], np.sqrt((acc**2).mean(0))])
-    reba_block = np.concatenate([cues[-1], cues.mean(0), cues.max(0),
-                                 [smooth[-1], smooth.mean(), smooth.max(), discrete, activity]])
-    comp = np.asarray(block.compression_n, dtype=float) / 1000.0
-    moment = np.asarray(block.flexion_moment_nm, dtype=float) / 1000.0
-    lumbar = np.array([comp[-1], comp.mean(), comp.max(), moment[-1], moment.max(), block.axial_force_n[-1] / 1000.0])
-    if context.scene_kind not in SCENE_KINDS:
-        raise ValueError(f"unknown scene kind {context.scene_kind!r}; known: {SCENE_KINDS}")
-    kind = [float(context.scene_kind == k) for k in SCENE_KINDS]
-    margin = np.asarray(block.com_margin_m, dtype=float)
-    margin = np.where(np.isfinite(margin), margin, -1.0)  # no support at all: far outside
-    pelvis_height = float(block.xpos[-1, 0, 2])
-    ctx = np.array([context.payload_kg, *kind, margin[-1], margin.min(), pelvis_height])
-    features = np.concatenate([skeleton, reba_block, lumbar, ctx, subject_vector(context.subject)])
-    assert features.shape == (N_FEATURES,)
-    return WindowRisk(features, rule_risk(smooth[-1], block.compression_n[-1], spec), discrete)
+    scene = scene_one_hot(context.scene_kind)
+    cues, smooth = frame_terms(block.xpos, block.xmat, block.feet_on_floor, context.payload_kg, spec.coupling)
+    batch = aggregate_windows(WindowArrays(
+        joint_velocities=np.asarray(block.joint_velocities, dtype=float)[None], cues=cues[None], smooth=smooth[None],
+        feet_on_floor=np.asarray(block.feet_on_floor)[None], compression_n=np.asarray(block.compression_n)[None],
+        flexion_moment_nm=np.asarray(block.flexion_moment_nm)[None], com_margin_m=np.asarray(block.com_margin_m)[None],
+        joint_angles_last=np.asarray(block.joint_angles, dtype=float)[-1:],
+        axial_force_last_n=np.asarray(block.axial_force_n, dtype=float)[-1:],
+        pelvis_height_last_m=np.asarray(block.xpos, dtype=float)[-1:, PELVIS, 2],
+        payload_kg=np.array([context.payload_kg], dtype=float), scene=scene[None],
+        subject=subject_vector(context.subject)[None]), spec)
+    return WindowRisk(batch.features[0], float(batch.rule_risk[0]), int(batch.rule_reba[0]))

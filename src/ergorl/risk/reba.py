@@ -298,3 +298,52 @@ def reba_smooth(trunk_flexion, trunk_side_bend, trunk_twist, neck_flexion, neck_
     score_a = _interp(TABLE_A, trunk, neck, legs) + load
     score_b = _interp(TABLE_B, upper, lower, wrist) + np.asarray(coupling, dtype=float)
     return _interp(TABLE_C, score_a, score_b) + np.asarray(activity, dtype=float)
+
+
+# ======================================================================= vectorised discrete
+
+
+def _adjusted(side_bend: Any, twist: Any) -> np.ndarray:
+    """1 where side bend or twist exceeds the adjustment tolerance, else 0."""
+    return ((np.asarray(side_bend, dtype=float) > ADJUSTMENT_TOLERANCE_DEG)
+            | (np.asarray(twist, dtype=float) > ADJUSTMENT_TOLERANCE_DEG)).astype(int)
+
+
+def score_a_array(trunk_flexion, trunk_side_bend, trunk_twist, neck_flexion, neck_side_bend, neck_twist,
+                  knee_flexion, bilateral_support, load_kg, shock=False) -> np.ndarray:
+    """Score A (Table A + load) of arrays of posture fields, band for band as :func:`reba_breakdown`
+    (:func:`trunk_score`, :func:`neck_score`, :func:`legs_score`, :func:`load_score`); broadcasts;
+    ``bilateral_support`` and ``shock`` are booleans. Property-tested against the scalar code."""
+    tf = np.asarray(trunk_flexion, dtype=float)
+    trunk = np.select([np.abs(tf) <= UPRIGHT_TOLERANCE_DEG, tf > 60.0, np.abs(tf) > 20.0], [1, 4, 3], 2)
+    trunk = trunk + _adjusted(trunk_side_bend, trunk_twist)
+    nf = np.asarray(neck_flexion, dtype=float)
+    neck = np.where((nf > 20.0) | (nf < -UPRIGHT_TOLERANCE_DEG), 2, 1) + _adjusted(neck_side_bend, neck_twist)
+    kf = np.asarray(knee_flexion, dtype=float)
+    legs = np.where(np.asarray(bilateral_support, dtype=bool), 1, 2) + np.select([kf > 60.0, kf > 30.0], [2, 1], 0)
+    low, high = LOAD_BANDS_KG
+    load_kg = np.asarray(load_kg, dtype=float)
+    load = np.select([load_kg > high, load_kg >= low], [2, 1], 0) + np.asarray(shock, dtype=int)
+    return TABLE_A[trunk - 1, neck - 1, legs - 1].astype(int) + load
+
+
+def score_b_array(upper_arm_flexion, upper_arm_abduction, elbow_flexion, wrist_flexion=0.0, wrist_deviation=0.0,
+                  shoulder_raised=False, arm_supported=False, coupling=0) -> np.ndarray:
+    """Score B (Table B + coupling) of one arm, arrays of posture fields, band for band as
+    :func:`reba_breakdown` (:func:`upper_arm_score`, :func:`lower_arm_score`, :func:`wrist_score`);
+    broadcasts; ``shoulder_raised`` and ``arm_supported`` are booleans."""
+    uf = np.asarray(upper_arm_flexion, dtype=float)
+    upper = np.select([uf > 90.0, uf > 45.0, np.abs(uf) > 20.0], [4, 3, 2], 1)
+    upper = np.maximum(upper + (np.asarray(upper_arm_abduction, dtype=float) > ADJUSTMENT_TOLERANCE_DEG)
+                       + np.asarray(shoulder_raised, dtype=int) - np.asarray(arm_supported, dtype=int), 1)
+    ef = np.asarray(elbow_flexion, dtype=float)
+    lower = np.where((ef >= 60.0) & (ef <= 100.0), 1, 2)
+    wrist = (np.where(np.abs(np.asarray(wrist_flexion, dtype=float)) > 15.0, 2, 1)
+             + (np.asarray(wrist_deviation, dtype=float) > ADJUSTMENT_TOLERANCE_DEG))
+    upper, lower, wrist = np.broadcast_arrays(upper, lower, wrist)
+    return TABLE_B[upper - 1, lower - 1, wrist - 1].astype(int) + np.asarray(coupling, dtype=int)
+
+
+def table_c_array(score_a: np.ndarray, score_b: np.ndarray) -> np.ndarray:
+    """Table C of arrays of Scores A and B (ints 1..12)."""
+    return TABLE_C[np.asarray(score_a) - 1, np.asarray(score_b) - 1].astype(int)

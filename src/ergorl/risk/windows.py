@@ -46,13 +46,14 @@ from ergorl.risk.features import (
 )
 from ergorl.parallel import map_isolated
 from ergorl.rates import CONTROL_DT_S
-from ergorl.risk.posture import BodyIndex, read_state
+from ergorl.risk.posture import BODIES, FRAMES
 from ergorl.sim.contacts import reference_static_support
 from ergorl.sim.executor import Executor
+from ergorl.sim.frames import FrameTable
 from ergorl.sim.safety import PHYSICS_DIVERGENCE, SafetyLimits
 from ergorl.sim.scenes import SceneSettings, sample_scene
 from ergorl.sim.seeding import episode_seed
-from ergorl.sim.tables import HINGE_QPOS, HINGE_QVEL
+from ergorl.sim.tables import HINGE_QPOS
 
 log = logging.getLogger(__name__)
 
@@ -105,39 +106,26 @@ def smooth_residuals(rng: np.random.Generator, steps: int, n_joints: int, scale_
 
 
 def rollout_frames(executor: Executor, reference: Mapping[str, np.ndarray], start: int, targets: np.ndarray,
-                   static: np.ndarray, index: BodyIndex, payload_kg: float) -> tuple[FrameBlock, str | None]:
+                   static: np.ndarray, payload_kg: float) -> tuple[FrameBlock, str | None]:
     """Run ``targets`` (steps, nu) from reference frame ``start`` with ``payload_kg`` at the hands;
-    per-step records until the first termination (its state included unless it diverged) and the
-    termination reason."""
+    per-step records (the executor's frame records, :meth:`Executor.read_frame`) until the first
+    termination (its state included unless it diverged) and the termination reason."""
     executor.reset(reference["qpos"][start], reference["qvel"][start], payload_kg=payload_kg)
-    data, n_ref = executor.data, len(reference["qpos"])
-    rows: dict[str, list] = {k: [] for k in ("joint_angles", "joint_velocities", "xpos", "xmat", "feet_on_floor",
-                                             "compression_n", "flexion_moment_nm", "axial_force_n", "com_margin_m")}
-    reason = None
+    n_ref = len(reference["qpos"])
+    table = FrameTable.allocate(len(targets), BODIES, FRAMES, executor.model.nu)
+    reason, rows = None, 0
     for k, target in enumerate(targets):
         frame = min(start + k + 1, n_ref - 1)
         info = executor.step(target, bool(static[frame]))
         if info.termination == PHYSICS_DIVERGENCE:
             reason = info.termination
             break
-        reading = executor.monitor.reading
-        xpos, xmat = read_state(data, index)
-        rows["joint_angles"].append(data.qpos[HINGE_QPOS].copy())
-        rows["joint_velocities"].append(data.qvel[HINGE_QVEL].copy())
-        rows["xpos"].append(xpos)
-        rows["xmat"].append(xmat)
-        rows["feet_on_floor"].append(np.array(reading.feet_in_contact, dtype=bool))
-        rows["compression_n"].append(reading.lumbar.compression_n)
-        rows["flexion_moment_nm"].append(reading.lumbar.flexion_moment_nm)
-        rows["axial_force_n"].append(-float(reading.lumbar.force_local[2]))
-        rows["com_margin_m"].append(reading.com_margin_m)
+        executor.read_frame(table, rows)
+        rows += 1
         if info.done:
             reason = info.termination
             break
-    if not rows["joint_angles"]:
-        empty = {k: np.zeros((0,)) for k in rows}
-        return FrameBlock(**empty), reason
-    return FrameBlock(**{k: np.asarray(v) for k, v in rows.items()}), reason
+    return FrameBlock.from_table(table.rows(slice(0, rows))), reason
 
 
 def _clip_windows(args: tuple) -> tuple[list[dict], list[str]]:
@@ -149,7 +137,6 @@ def _clip_windows(args: tuple) -> tuple[list[dict], list[str]]:
     scene = sample_scene(row["category"], reference["qpos"], reference["key_positions"], rng, scene_settings,
                          demo_load_kg=demo_load)
     executor = Executor(model_xml, scene=scene, limits=collection_limits(limits), record=False)
-    index = BodyIndex.of(executor.model)
     static = reference_static_support(executor.model, reference)
     n_ref, nu = len(reference["qpos"]), executor.model.nu
     steps = settings.episode_steps
@@ -160,7 +147,7 @@ def _clip_windows(args: tuple) -> tuple[list[dict], list[str]]:
         frames = np.minimum(np.arange(start + 1, start + steps + 1), n_ref - 1)
         residual = smooth_residuals(rng, steps, nu, settings.residual_scale_rad, settings.residual_knot_s)
         targets = reference["qpos"][frames, HINGE_QPOS] + residual
-        block, reason = rollout_frames(executor, reference, start, targets, static, index, payload_kg)
+        block, reason = rollout_frames(executor, reference, start, targets, static, payload_kg)
         context = EpisodeContext(payload_kg, scene.kind, subject)
         safety_end = reason is not None and reason != PHYSICS_DIVERGENCE
         ends = window_ends(len(block), spec.window_frames, spec.stride)

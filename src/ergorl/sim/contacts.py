@@ -128,18 +128,27 @@ class SoleFootprints:
         return points
 
 
-def sole_floor_points(model: mujoco.MjModel, data: mujoco.MjData, footprints: SoleFootprints,
-                      floor_tolerance_m: float) -> list[Point]:
-    """Footprint corners of the soles whose lowest corner is within ``floor_tolerance_m`` of the
-    floor (z = 0): the support of a kinematic pose, which has no contacts computed."""
+FLOOR_TOLERANCE_M = 0.02  # a kinematic pose's sole counts as on the floor this close to it
+
+
+def soles_on_floor(data: mujoco.MjData, footprints: SoleFootprints, floor_tolerance_m: float) -> tuple[bool, ...]:
+    """Per sole (SOLE_GEOMS order): its lowest corner is within ``floor_tolerance_m`` of the floor
+    (z = 0); the floor contact of a kinematic pose, which has no contacts computed."""
     feet = []
     for foot, geom in enumerate(footprints.geom_ids):
         corners_z = data.geom_xpos[geom, 2] + footprints.corners[foot] @ data.geom_xmat[geom].reshape(3, 3)[2]
         feet.append(bool(corners_z.min() < floor_tolerance_m))
-    return footprints.points(data, tuple(feet))
+    return tuple(feet)
 
 
-def static_support_frames(model: mujoco.MjModel, qpos: np.ndarray, floor_tolerance_m: float = 0.02,
+def sole_floor_points(model: mujoco.MjModel, data: mujoco.MjData, footprints: SoleFootprints,
+                      floor_tolerance_m: float) -> list[Point]:
+    """Footprint corners of the soles whose lowest corner is within ``floor_tolerance_m`` of the
+    floor (z = 0): the support of a kinematic pose, which has no contacts computed."""
+    return footprints.points(data, soles_on_floor(data, footprints, floor_tolerance_m))
+
+
+def static_support_frames(model: mujoco.MjModel, qpos: np.ndarray, floor_tolerance_m: float = FLOOR_TOLERANCE_M,
                           buffer_m: float = DEFAULT_SUPPORT_BUFFER_M) -> np.ndarray:
     """Per frame of a kinematic reference ``qpos`` (n, nq): True where its whole-body COM lies over
     the footprint of the soles on (within ``floor_tolerance_m`` of) the floor. Quiet standing,

@@ -34,6 +34,17 @@ reach; the last step holds the last frame), so record row ``k`` is compared with
 
 Payload: ``scene.payload_kg * 9.81 / 2`` N downwards on each hand body (``xfrc_applied``, at the
 body's COM), part of the dynamics and so of the lumbar wrench.
+
+Frame records (:mod:`ergorl.sim.frames`): :meth:`Executor.read_frame` copies the current state
+into one row of a caller's :class:`~ergorl.sim.frames.FrameTable` (hinge angles and velocities,
+origins and orientations of the table's bodies, soles on the floor, L5/S1 compression, flexion
+moment and axial force, COM margin), the public per-step record a window-level consumer (the
+risk features) reads instead of ``data`` and the safety reading; call it after each ``step``
+(after ``reset`` only the kinematic columns are meaningful: no step, no loads, they read NaN,
+feet False). It writes into preallocated arrays with no allocation (a few microseconds), whether
+or not ``record`` is set. :meth:`Executor.reference_frames` fills rows with frames of a kinematic
+reference (:class:`~ergorl.sim.frames.ReferenceFrames`) at this executor's payload: the pre-roll
+before an episode's first step.
 """
 
 from __future__ import annotations
@@ -49,10 +60,11 @@ import numpy as np
 from ergorl.rates import CONTROL_SUBSTEPS
 from ergorl.sim.arena import SceneLike, add_scene
 from ergorl.sim.contacts import reference_static_support
+from ergorl.sim.frames import BodyIds, FrameTable, ReferenceFrames, lumbar_scalars
 from ergorl.sim.lumbar import LumbarLoad
 from ergorl.sim.records import SCALAR_ROW, Rollout, StepInfo, summarise
 from ergorl.sim.safety import DIVERGED_READING, PHYSICS_DIVERGENCE, SafetyLimits, SafetyMonitor
-from ergorl.sim.tables import FOOT_BODIES, HAND_BODIES, HINGE_QPOS, KEY_SITES, ROOT_BODY
+from ergorl.sim.tables import FOOT_BODIES, HAND_BODIES, HINGE_QPOS, HINGE_QVEL, KEY_SITES, ROOT_BODY
 
 log = logging.getLogger(__name__)
 
@@ -72,6 +84,9 @@ class _RecordViews:
     right_foot_force: np.ndarray  # external force on the foot body (world axes) from cfrc_ext
     left_foot_force: np.ndarray
     foot_velocity: tuple[np.ndarray, ...]  # cvel rows of the feet
+    hinge_velocities: np.ndarray  # qvel of the hinges
+    xpos: np.ndarray  # (nbody, 3) body origins
+    xmat: np.ndarray  # (nbody, 3, 3) body rotations
 
     @classmethod
     def of(cls, data: mujoco.MjData, feet: np.ndarray, pelvis: int, hinges: slice) -> "_RecordViews":
@@ -79,7 +94,8 @@ class _RecordViews:
         return cls(ctrl=data.ctrl, qvel=data.qvel, actuator_force=data.actuator_force, hinges=data.qpos[hinges],
                    site_xpos=data.site_xpos, pelvis=data.xpos[pelvis],
                    right_foot_force=data.cfrc_ext[right, 3:], left_foot_force=data.cfrc_ext[left, 3:],
-                   foot_velocity=tuple(data.cvel[int(b)] for b in feet))
+                   foot_velocity=tuple(data.cvel[int(b)] for b in feet), hinge_velocities=data.qvel[HINGE_QVEL],
+                   xpos=data.xpos, xmat=data.xmat.reshape(-1, 3, 3))
 
 
 class Executor:
@@ -114,6 +130,8 @@ class Executor:
         self._qvel_end = np.zeros(m.nv)
         self._step = 0
         self._use_rollout(Rollout.allocate(DEFAULT_CAPACITY, m.nu))
+        self._frame_ids: BodyIds | None = None  # of the last table read_frame wrote
+        self._reference_frames: ReferenceFrames | None = None
 
     # ------------------------------------------------------------------------------- episode API
 
@@ -209,6 +227,32 @@ class Executor:
         out.summary = summarise(out, self._reference_arrays(reference, out),
                                 self.monitor.limits.lumbar_action_limit_n, self.control_dt_s)
         return out
+
+    def read_frame(self, out: FrameTable, row: int = 0) -> None:
+        """Copy the current frame into row ``row`` of ``out`` (see the module docstring: after
+        ``step``, the state at the end of the step and the lumbar wrench and COM margin of its
+        safety check). The table's body names are resolved to ids once and kept while the next
+        tables name the same bodies."""
+        ids = self._frame_ids
+        if ids is None or not ids.matches(out):
+            ids = self._frame_ids = BodyIds.of(self.model, out.bodies, out.frames)
+        v = self._views
+        out.joint_angles[row] = v.hinges
+        out.joint_velocities[row] = v.hinge_velocities
+        v.xpos.take(ids.positions, axis=0, out=out.xpos[row])
+        v.xmat.take(ids.orientations, axis=0, out=out.xmat[row])
+        reading = self.monitor.reading
+        out.feet_on_floor[row] = reading.feet_in_contact
+        out.scalars[row] = (*lumbar_scalars(reading.lumbar), reading.com_margin_m)
+
+    def reference_frames(self, reference: dict[str, np.ndarray], indices: np.ndarray, out: FrameTable,
+                         first_row: int = 0) -> FrameTable:
+        """Frames ``indices`` of a kinematic ``reference`` (``qpos``, ``qvel``) with this executor's
+        payload (the one of its last ``reset``) into rows ``first_row ..`` of ``out``
+        (:class:`~ergorl.sim.frames.ReferenceFrames`, on a scratch ``MjData``)."""
+        if self._reference_frames is None:
+            self._reference_frames = ReferenceFrames(self.model, self.monitor.limits.support_buffer_m)
+        return self._reference_frames(reference, indices, self.payload_kg, out, first_row)
 
     # ------------------------------------------------------------------------------- internals
 

@@ -185,8 +185,7 @@ class SafetyMonitor:
         ``xfrc_applied``), clear the grace timers and flags. Call it before the episode's first
         ``mj_forward`` so that warnings raised there count."""
         self._warnings_at_reset = int(data.warning.number.sum())
-        downward = -data.xfrc_applied[:, 2]
-        self._loads = [(data.xipos[b], float(downward[b])) for b in np.flatnonzero(downward > 0)]
+        self._loads = downward_loads(data)
         self._body_weight_n = float(self.model.body_subtreemass[self.root] * -self.model.opt.gravity[2])
         self._com_outside = _GraceTimer()
         self._unsupported = _GraceTimer()
@@ -247,16 +246,8 @@ class SafetyMonitor:
         return self._views
 
     def _balance_com(self, com: tuple[float, float, float]) -> tuple[float, float, float]:
-        """Centre of gravity of the body plus its payload, the downward forces on the hands taken
-        as point weights at the bodies' COMs (where ``xfrc_applied`` acts). Carrying a load in
-        front, a balanced body leans back: its own COM may leave the feet while this stays inside."""
-        w = self._body_weight_n
-        x, y, z = com[0] * w, com[1] * w, com[2] * w
-        total = w
-        for position, force in self._loads:
-            px, py, pz = position.tolist()
-            x, y, z, total = x + px * force, y + py * force, z + pz * force, total + force
-        return x / total, y / total, z / total
+        """:func:`centre_of_gravity` of the body and the payload found at :meth:`reset`."""
+        return centre_of_gravity(com, self._body_weight_n, self._loads)
 
     def _diverged(self, views: _StateViews, qpos: list[float]) -> bool:
         """NaN/inf in the state (a sum is finite only if every term is) or a MuJoCo warning since
@@ -268,6 +259,28 @@ class SafetyMonitor:
         """Any hinge angle (floats, qpos order) below its lower or above its upper limit
         (tolerance included)."""
         return any(map(operator.lt, hinges, self._low_list)) or any(map(operator.gt, hinges, self._high_list))
+
+
+def downward_loads(data: mujoco.MjData) -> list[tuple[np.ndarray, float]]:
+    """The downward ``xfrc_applied`` forces of ``data`` (the payload at the hands) as (view of the
+    loaded body's COM ``xipos`` row, force N) pairs; the views stay current while ``data`` lives."""
+    downward = -data.xfrc_applied[:, 2]
+    return [(data.xipos[b], float(downward[b])) for b in np.flatnonzero(downward > 0)]
+
+
+def centre_of_gravity(com: tuple[float, float, float], body_weight_n: float,
+                      loads: list[tuple[np.ndarray, float]]) -> tuple[float, float, float]:
+    """Centre of gravity of the body (whole-body COM ``com``, weight ``body_weight_n``) plus its
+    payload, the downward forces ``loads`` (:func:`downward_loads`) taken as point weights at the
+    bodies' COMs (where ``xfrc_applied`` acts). Carrying a load in front, a balanced body leans
+    back: its own COM may leave the feet while this stays inside."""
+    w = body_weight_n
+    x, y, z = com[0] * w, com[1] * w, com[2] * w
+    total = w
+    for position, force in loads:
+        px, py, pz = position.tolist()
+        x, y, z, total = x + px * force, y + py * force, z + pz * force, total + force
+    return x / total, y / total, z / total
 
 
 def _as_slice(addresses: np.ndarray) -> slice:
