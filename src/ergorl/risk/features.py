@@ -291,9 +291,9 @@ def discrete_reba_of_cue_arrays(cues: np.ndarray, load_kg: np.ndarray, activity:
     score_a = reba.score_a_array(c("trunk_flexion"), c("trunk_side_bend"), c("trunk_twist"), c("neck_flexion"),
                                  c("neck_side_bend"), c("neck_twist"), c("knee_flexion"), c("bilateral_support") > 0.5,
                                  load_kg)
-    score_b = np.maximum(*(reba.score_b_array(c(f"{side}_upper_arm_flexion"), c(f"{side}_upper_arm_abduction"),
-                                              c(f"{side}_elbow_flexion"), coupling=coupling)
-                           for side in ("right", "left")))
+    arm = lambda part: np.stack([c(f"{side}_{part}") for side in ("right", "left")])  # noqa: E731
+    score_b = reba.score_b_array(arm("upper_arm_flexion"), arm("upper_arm_abduction"), arm("elbow_flexion"),
+                                 coupling=coupling).max(axis=0)  # both arms in one call, the worse carried
     return reba.table_c_array(score_a, score_b) + np.asarray(activity, dtype=int)
 
 
@@ -304,13 +304,13 @@ def smooth_reba_terms(cues: np.ndarray, load_kg: float | np.ndarray, coupling: f
     a window's activity gives :func:`smooth_reba_of_cues` exactly (the activity is an additive
     term, and max(a, b) + x = max(a + x, b + x) in floating point too)."""
     c = lambda name: cues[:, CUE_INDEX[name]]  # noqa: E731
+    arm = lambda part: np.stack([c(f"{side}_{part}") for side in ("right", "left")])[:, None]  # noqa: E731
     support = np.stack([c("bilateral_support"), np.ones(len(cues))])  # (2, F)
-    per_arm = [reba.reba_smooth(c("trunk_flexion"), c("trunk_side_bend"), c("trunk_twist"), c("neck_flexion"),
-                                c("neck_side_bend"), c("neck_twist"), c("knee_flexion"), support,
-                                c(f"{side}_upper_arm_flexion"), c(f"{side}_upper_arm_abduction"),
-                                c(f"{side}_elbow_flexion"), load_kg, coupling=coupling, activity=0.0)
-               for side in ("right", "left")]
-    return np.maximum(*per_arm).T
+    smooth = reba.reba_smooth(c("trunk_flexion"), c("trunk_side_bend"), c("trunk_twist"), c("neck_flexion"),
+                              c("neck_side_bend"), c("neck_twist"), c("knee_flexion"), support,
+                              arm("upper_arm_flexion"), arm("upper_arm_abduction"), arm("elbow_flexion"), load_kg,
+                              coupling=coupling, activity=0.0)  # (arm, support, F): both arms in one call
+    return np.maximum(smooth[0], smooth[1]).T
 
 
 def frame_terms(xpos: np.ndarray, xmat: np.ndarray, feet_on_floor: np.ndarray, load_kg: float | np.ndarray,

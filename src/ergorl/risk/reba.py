@@ -250,6 +250,9 @@ def _step(x: Any, edge: float, width: float) -> np.ndarray:
     return 0.5 * (1.0 + np.tanh((np.asarray(x, dtype=float) - edge) / (2.0 * width)))
 
 
+_CORNER_BITS = {ndim: (np.arange(2 ** ndim)[:, None] >> np.arange(ndim)[None]) & 1 for ndim in (1, 2, 3)}
+
+
 def _interp(table: np.ndarray, *coords: np.ndarray) -> np.ndarray:
     """Multilinear interpolation of ``table`` at 1-based fractional indices (clipped to the grid)."""
     coords = [np.clip(np.asarray(c, dtype=float) - 1.0, 0.0, n - 1.0) for c, n in zip(coords, table.shape)]
@@ -257,15 +260,19 @@ def _interp(table: np.ndarray, *coords: np.ndarray) -> np.ndarray:
     low = [np.minimum(np.floor(c).astype(int), n - 2) if n > 1 else np.zeros_like(c, dtype=int)
            for c, n in zip(coords, table.shape)]
     frac = [c - lo for c, lo in zip(coords, low)]
-    out = np.zeros(coords[0].shape)
-    for corner in range(2 ** table.ndim):
-        weight = np.ones(coords[0].shape)
-        index = []
-        for axis in range(table.ndim):
-            bit = (corner >> axis) & 1
-            weight = weight * (frac[axis] if bit else 1.0 - frac[axis])
-            index.append(np.minimum(low[axis] + bit, table.shape[axis] - 1))
-        out = out + weight * table[tuple(index)]
+    # all 2^ndim corners at once (corner k: bit a of k = upper neighbour along axis a), with the
+    # arithmetic of a corner-by-corner loop: weight = 1 * w_0 * w_1 ..., sum = term_0 + term_1 + ...
+    bits = _CORNER_BITS[table.ndim].reshape((2 ** table.ndim, table.ndim) + (1,) * coords[0].ndim)
+    weight = 1.0
+    index = []
+    for axis in range(table.ndim):
+        bit = bits[:, axis]
+        weight = weight * np.where(bit == 1, frac[axis], 1.0 - frac[axis])
+        index.append(np.minimum(low[axis] + bit, table.shape[axis] - 1))
+    terms = weight * table[tuple(index)]
+    out = terms[0]
+    for term in terms[1:]:
+        out = out + term
     return out
 
 
