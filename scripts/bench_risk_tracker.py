@@ -128,7 +128,7 @@ def main() -> None:
     ends = list(range(SPEC.window_frames - 1, STEPS))
     loops = {"window_features": window_features}
     if args.compare_src:
-        loops[f"window_features of {args.compare_src}"] = window_features_from(args.compare_src)
+        loops["window_features (--compare-src)"] = window_features_from(args.compare_src)
 
     def run_loop(fn: Callable) -> float:
         """Seconds per window of the per-window loop."""
@@ -183,15 +183,15 @@ def main() -> None:
     print(f"{'read_frame (per env and step)':<44}{1e6 * med['read_frame']:>10.1f}{med['read_frame'] / step:>17.3f}")
     for name in loops:
         print(f"{name + ' (per window)':<44}{1e6 * med[name]:>10.1f}{med[name] / step:>17.2f}")
-    base = med["window_features"]
     for n in args.envs:
         push_s = statistics.median(p for p, _ in samples[f"tracker {n}"])
         features_s = statistics.median(f for _, f in samples[f"tracker {n}"])
         total = push_s + features_s
         print(f"{f'tracker, {n} envs: push + features per step':<44}{1e6 * total:>10.1f}{total / step:>17.2f}"
               f"   (push {1e6 * push_s:.0f} us, features {1e6 * features_s:.0f} us)")
+        ratios = ", ".join(f"{name}: {med[name] / (total / n):.0f}x" for name in loops)
         print(f"{f'tracker, {n} envs: per window':<44}{1e6 * total / n:>10.1f}{total / n / step:>17.3f}"
-              f"   window_features / tracker: {base / (total / n):.0f}x")
+              f"   per-window loop / tracker: {ratios}")
     print(f"{'pre-roll (one reset, H kinematic frames)':<44}{1e6 * med['preroll']:>10.1f}{med['preroll'] / step:>17.2f}")
 
 

@@ -40,8 +40,16 @@ the reference over the first steps. The alternatives are worse: repeating the fi
 frame H times gives a window with velocities but zero accelerations and no trunk motion (activity
 0), a state no training window had; zero-padding or NaN-masking is out of distribution; a
 physics warm-up from ``s - H + 1`` would change the episode's start state itself. What the
-pre-roll cannot give is the executor's PD sag and contact forces: its lumbar load is the
-reference's inverse dynamics, not the tracked one (close for the upper body, which has no contact).
+pre-roll cannot give is the executor's PD transient and sag: its lumbar load is the reference's
+inverse dynamics of the upper body, not the tracked one. Over the first physics steps after RSI
+the L5/S1 compression is up to about 2x the pre-roll's on the synthetic stoops of the tests,
+and joint speeds jump (the executor settles onto the reference). The pre-roll costs about 2 ms
+per reset (H = 32), the price of H kinematic frames.
+
+Cost (``scripts/bench_risk_tracker.py``, H = 32, shared 2-core machine): ``window_features``
+takes 2.0-2.1 ms per window, 7-9.5 executor steps. The tracker takes 2.0-2.2 ms per step for 8
+environments (260-280 us per window, 0.9 of a step) and 3.2-3.4 ms for 64 (50 us per window,
+0.18 of a step). Nearly all of it is numpy call overhead, roughly fixed up to ~64 environments.
 """
 
 from __future__ import annotations
@@ -114,7 +122,24 @@ class RiskWindowTracker:
     """Ring buffers of the last H frames of ``n_envs`` environments and their window features.
 
     Per episode: :meth:`reset` (context and pre-roll), then after every control step
-    :meth:`push` (the new frame of each environment that stepped) and :meth:`features`."""
+    :meth:`push` (the new frame of each environment that stepped) and :meth:`features`. In a
+    batched environment (``executors[i]`` on ``references[i]`` from frame ``starts[i]``)::
+
+        tracker = RiskWindowTracker(spec, n)
+        tracker.require(student_spec, "student.pt")
+        frames = FrameTable.allocate(n, BODIES, FRAMES)      # row i: environment i
+        for i, ex in enumerate(executors):
+            ex.reset(ref[i]["qpos"][starts[i]], ref[i]["qvel"][starts[i]], payload_kg=kg[i])
+            tracker.reset(i, EpisodeContext(kg[i], kinds[i], subjects[i]), preroll(ex, ref[i], starts[i], spec))
+        # every step:
+        for i, ex in enumerate(executors):
+            ex.step(targets[i])
+            ex.read_frame(frames, i)
+        tracker.push(frames)
+        x = tracker.features().features                       # (n, 180): the student's input
+
+    An environment whose step terminated is pushed and queried like the others (its last window
+    ends at the terminal state), then :meth:`reset` for its next episode."""
 
     def __init__(self, spec: FeatureSpec, n_envs: int) -> None:
         differences = dataclasses.replace(spec, feature_names=FEATURE_NAMES).differences(spec)
