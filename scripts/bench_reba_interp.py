@@ -7,6 +7,8 @@ difference and the time per call of each. Measured on the 2-core machine over fo
 0.85-1.47x the hand-written time (a shared machine; 1.16-1.28x in the last, quiet run), equal to
 4e-15. Not faster, so the hand-written lookup stays (with scipy in its place, the property test
 "smooth equals discrete away from band edges" also failed once; not examined further).
+Since the lookup takes all corners at once (same arithmetic, same bits), one run under load ~2
+gave scipy 1.6-2.5x its time (it was 1.2-1.3x in the same run for the corner-by-corner loop).
 """
 
 from __future__ import annotations
