@@ -48,8 +48,8 @@ per reset (H = 32), the price of H kinematic frames.
 
 Cost (``scripts/bench_risk_tracker.py``, H = 32, shared 2-core machine): ``window_features``
 takes 2.0-2.1 ms per window, 7-9.5 executor steps. The tracker takes 2.0-2.2 ms per step for 8
-environments (260-280 us per window, 0.9 of a step) and 3.2-3.4 ms for 64 (50 us per window,
-0.18 of a step). Nearly all of it is numpy call overhead, roughly fixed up to ~64 environments.
+environments (260-280 us per window, 0.9-1.0 of a step) and 3.2-3.4 ms for 64 (50 us per window,
+0.18-0.19 of a step). Nearly all of it is numpy call overhead, roughly fixed up to ~64 environments.
 """
 
 from __future__ import annotations
