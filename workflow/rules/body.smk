@@ -19,6 +19,7 @@ rule subjects:
     threads: 1
     resources:
         mem_mb=2000,
+        runtime=5,  # minutes: a few seconds on the smoke config (no benchmark: light rule)
     script:
         "../scripts/subjects.py"
 
@@ -37,6 +38,7 @@ rule humanoids:
     threads: 1
     resources:
         mem_mb=1000,
+        runtime=5,  # minutes: a few seconds on the smoke config (no benchmark: light rule)
     script:
         "../scripts/humanoids.py"
 
@@ -59,5 +61,6 @@ rule retarget:
     threads: 2
     resources:
         mem_mb=4000,
+        runtime=5,  # minutes: 3x the 92 s of benchmarks/body/retarget.tsv (default config), at least 5
     script:
         "../scripts/retarget.py"

@@ -15,6 +15,7 @@ rule postures:
     threads: 1
     resources:
         mem_mb=2000,
+        runtime=5,  # minutes: a few seconds on the smoke config (no benchmark: light rule)
     script:
         "../scripts/postures.py"
 
@@ -33,6 +34,7 @@ rule rto_terminations_figure:
     threads: 1
     resources:
         mem_mb=1000,
+        runtime=5,  # minutes: a few seconds on the smoke config (no benchmark: light rule)
     script:
         "../scripts/rto_terminations_figure.py"
 
@@ -50,5 +52,6 @@ rule risk_calibration_figure:
     threads: 1
     resources:
         mem_mb=1000,
+        runtime=5,  # minutes: a few seconds on the smoke config (no benchmark: light rule)
     script:
         "../scripts/risk_calibration_figure.py"

@@ -1,0 +1,59 @@
+# SLURM profile: every job of the workflow becomes one SLURM job, submitted by Snakemake's own
+# executor (snakemake-executor-plugin-slurm, pinned in requirements.lock):
+#
+#   snakemake --profile profiles/slurm all --configfile <your config>
+#
+# Run it on the cluster's login (submit) node, from the checkout, in the venv (`make setup`); the
+# jobs inherit that environment (sbatch --export=ALL: PATH, PYTHONPATH, MUJOCO_GL...) and need the
+# checkout, results/ and .snakemake/ on a file system the compute nodes share. The workflow profile
+# profiles/default still applies on top of this one (Snakemake loads it for every run): rerun-incomplete,
+# printshellcmds, show-failed-logs; its `cores: 2` only bounds the rule `all`, run on the login node.
+#
+# How a rule's declaration becomes sbatch options (no cluster names inside workflow/rules/*.smk):
+#   threads: N             -> --cpus-per-task=N  (a `cpus_per_task` resource, set below, wins)
+#   resources: mem_mb      -> --mem <MB>          (mem_mb_per_cpu -> --mem-per-cpu)
+#   resources: runtime     -> --time <minutes>   (measured from each rule's benchmark file, 3x margin)
+#   slurm_partition        -> -p,  slurm_account -> -A,  qos -> --qos,  constraint -> -C
+#   slurm_extra            -> copied verbatim, e.g. "'--gres=gpu:1'" or "'--mail-type=FAIL'"
+# A rule's own resources win over default-resources; `set-resources` (below) wins over both.
+executor: slurm
+jobs: 100                 # SLURM jobs queued or running at once
+latency-wait: 60          # seconds an output may take to appear on the shared file system
+retries: 2                # a failed, cancelled (scancel), timed-out or out-of-memory job is resubmitted
+rerun-incomplete: true    # after a killed Snakemake, half-written outputs are redone, never reused
+max-status-checks-per-second: 1
+slurm-requeue: true       # sbatch --requeue: SLURM itself requeues a preempted or node-failed job
+# slurm-logdir: .snakemake/slurm_logs   # SLURM's own job logs (kept for failed jobs only)
+# slurm-qos: normal                     # one QOS for every job (or `qos` as a resource, per rule)
+
+default-resources:
+  # --- set these for your site ------------------------------------------------------------------
+  slurm_partition: ""     # "" = the cluster's default partition; e.g. "cpu", "compute"
+  slurm_account: ""       # "" = guessed from your recent jobs (sacct), none if there are none
+  # qos: "normal"
+  # constraint: "intel"
+  # --- defaults for rules that declare less (every rule here declares mem_mb and runtime) ----------
+  mem_mb: 2000
+  runtime: 30             # minutes
+
+# Per-rule overrides. Paper-scale configs run longer than the embedded default the rules' runtimes
+# were measured on: raise them here rather than in the rules, e.g.
+# set-resources:
+#   retarget:
+#     runtime: 240
+#   reference_rollouts:
+#     runtime: 480
+#     mem_mb: 16000
+#
+# GPU variant for the training jobs (untested here: this machine has no GPU). These lines only
+# reserve the GPU; the risk teacher/student code trains on CPU today, so point them at the rules whose
+# code selects CUDA (the RL training rule, when it lands). Results on a GPU are not bit-identical to CPU.
+# set-resources:
+#   train_teacher:
+#     slurm_partition: "gpu"
+#     slurm_extra: "'--gres=gpu:1'"     # or gpu: 1 (-> --gpus=1) and gpu_model: "a100"
+#     cpus_per_task: 8                 # CPUs alongside the GPU (threads stays the rule's own)
+#     mem_mb: 32000
+#   distill_student:
+#     slurm_partition: "gpu"
+#     slurm_extra: "'--gres=gpu:1'"
