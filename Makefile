@@ -6,14 +6,19 @@ PY := $(VENV)/bin/python
 CORES ?= 2
 STAMP := $(VENV)/.ergorl-installed
 
-.PHONY: all test setup system-deps lint clean
+.PHONY: all test test-slurm setup system-deps lint clean
 
 all: setup
 	$(VENV)/bin/snakemake --cores $(CORES) all
 
+# The SLURM integration test runs inside a one-node SLURM cluster that scripts/local_slurm.sh brings up
+# (root, Debian) and always takes down again; elsewhere it is skipped and the reason printed (-rs).
 test: setup
-	@set +e; $(PY) -m pytest -q tests; rc=$$?; \
+	@set +e; scripts/local_slurm.sh with $(PY) -m pytest -q -rs tests; rc=$$?; \
 	if [ $$rc -eq 5 ]; then echo "pytest collected no tests: failing on purpose" >&2; exit 1; fi; exit $$rc
+
+test-slurm: setup
+	@scripts/local_slurm.sh with $(PY) -m pytest -q -rs -s tests/test_slurm.py
 
 setup: $(STAMP)
 

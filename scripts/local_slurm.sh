@@ -10,7 +10,13 @@
 #                                  that none of them (nor a job step) is left running.
 #   scripts/local_slurm.sh status  what runs, sinfo.
 #   scripts/local_slurm.sh check   exit 0 if `up` can work here (root, Debian packages or apt-get),
-#                                  else print why not and exit 1 (make test uses it to skip clearly).
+#                                  else print why not and exit 1.
+#   scripts/local_slurm.sh with CMD...   run CMD with the cluster up (brought up first if it is not,
+#                                  and down after, also on failure or interrupt); where `up` cannot work
+#                                  here, say why and run CMD with ERGORL_SLURM_SKIP=<reason> (the SLURM
+#                                  test skips with it); where `up` should work but fails, run CMD with
+#                                  ERGORL_SLURM_BROKEN=<reason> (the SLURM test fails) and exit 1.
+#                                  `make test` and `make test-slurm` use this.
 #
 # Both are idempotent. Needs root; no systemd (daemons are started directly, pid files under the
 # state folder). sacct needs accounting, so slurmdbd runs on a private MariaDB instance (its own
@@ -67,6 +73,7 @@ wait_for() {  # wait_for <what> <command...>: retry the command until it succeed
 
 why_not() {  # empty when `up` can work here, else the reason
     if [[ $(id -u) -ne 0 ]]; then echo "not root (the daemons run as root)"; return; fi
+    if ! command -v dpkg >/dev/null; then echo "not a Debian system (no dpkg)"; return; fi
     local p missing=()
     for p in "${PACKAGES[@]}"; do dpkg -s "$p" >/dev/null 2>&1 || missing+=("$p"); done
     if (( ${#missing[@]} )) && ! command -v apt-get >/dev/null; then
@@ -281,10 +288,31 @@ status() {
     return 0
 }
 
+with_cluster() {
+    local reason rc=0
+    reason=${ERGORL_SLURM_SKIP:-$(why_not)}
+    if [[ -n $reason ]]; then
+        say "the SLURM integration test (tests/test_slurm.py) will be SKIPPED: $reason"
+        ERGORL_SLURM_SKIP=$reason "$@" || rc=$?
+        return "$rc"
+    fi
+    if ! running_pid slurmctld >/dev/null; then  # ours to take down again
+        trap 'down' EXIT
+        trap 'exit 130' INT TERM
+    fi
+    if ! (up); then  # the SLURM test then fails with this reason; the rest of the suite still runs
+        ERGORL_SLURM_BROKEN="scripts/local_slurm.sh up failed here (its error is printed above)" "$@" || rc=$?
+        return 1
+    fi
+    "$@" || rc=$?
+    return "$rc"
+}
+
 case ${1:-} in
     up) up ;;
     down) down ;;
     status) status ;;
     check) reason=$(why_not); if [[ -n $reason ]]; then echo "$reason"; exit 1; fi; echo "SLURM can be brought up here" ;;
-    *) echo "usage: $0 up|down|status|check" >&2; exit 2 ;;
+    with) shift; (( $# )) || die "usage: $0 with CMD..."; with_cluster "$@" ;;
+    *) echo "usage: $0 up|down|status|check|with CMD..." >&2; exit 2 ;;
 esac

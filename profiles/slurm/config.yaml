@@ -23,6 +23,12 @@ retries: 2                # a failed, cancelled (scancel), timed-out or out-of-m
 rerun-incomplete: true    # after a killed Snakemake, half-written outputs are redone, never reused
 max-status-checks-per-second: 1
 slurm-requeue: true       # sbatch --requeue: SLURM itself requeues a preempted or node-failed job
+# Job states from squeue, not sacct: the plugin (2.8.0) compares sacct's state literally, and sacct
+# reports a job killed by scancel as "CANCELLED by <uid>", not "CANCELLED": Snakemake would wait for it
+# forever instead of resubmitting it. squeue says "CANCELLED". It sees a finished job for MinJobAge
+# (slurm.conf, 300 s by default) and the plugin polls at least every 180 s; where MinJobAge is under
+# 120 s the plugin goes back to sacct by itself (and warns).
+slurm-status-command: squeue
 # slurm-logdir: .snakemake/slurm_logs   # SLURM's own job logs (kept for failed jobs only)
 # slurm-qos: normal                     # one QOS for every job (or `qos` as a resource, per rule)
 
