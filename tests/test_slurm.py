@@ -117,10 +117,13 @@ def time_limit(minutes: int) -> str:
 def test_smoke_workflow_on_slurm_equals_a_local_run(cluster, tmp_path):
     t_start = time.monotonic()
     local, run = fresh_checkout(tmp_path / "local"), fresh_checkout(tmp_path / "slurm")
-    profile = ["--profile", "profiles/slurm", "--profile", str(site_overlay(tmp_path / "overlay"))]
+    profile = ["--profile", "profiles/slurm", "--profile", str(site_overlay(tmp_path / "overlay")),
+               "--workflow-profile", "none"]  # the command README "Run on a cluster" gives, plus the overlay
     env = {**os.environ, "PYTHONPATH": str(run / "src")}
 
-    dry = subprocess.run([SNAKEMAKE, *profile, *SMOKE, "-n"], capture_output=True, text=True, cwd=run, env=env)
+    # the plan; a dry run's threads are capped by --cores (1 by default), a SLURM run's are not
+    dry = subprocess.run([SNAKEMAKE, *profile, *SMOKE, "-n", "--cores", "1024"], capture_output=True, text=True,
+                         cwd=run, env=env)
     assert dry.returncode == 0, dry.stderr[-4000:]
     plan = planned_jobs(dry.stdout + dry.stderr)
     assert VICTIM in plan and len(plan) >= 10

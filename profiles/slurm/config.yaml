@@ -1,13 +1,15 @@
 # SLURM profile: every job of the workflow becomes one SLURM job, submitted by Snakemake's own
 # executor (snakemake-executor-plugin-slurm, pinned in requirements.lock):
 #
-#   snakemake --profile profiles/slurm all --configfile <your config>
+#   snakemake --profile profiles/slurm --workflow-profile none all --configfile <your config>
 #
+# `--workflow-profile none`: otherwise Snakemake also loads the local profile profiles/default, whose
+# settings win over this one's key by key; its `cores: 2` would cap every job's threads at 2.
+# Site settings can live in a second profile given after this one (`--profile profiles/slurm
+# --profile ~/my-site`): the later profile replaces whole top-level keys (copy all default-resources).
 # Run it on the cluster's login (submit) node, from the checkout, in the venv (`make setup`); the
 # jobs inherit that environment (sbatch --export=ALL: PATH, PYTHONPATH, MUJOCO_GL...) and need the
-# checkout, results/ and .snakemake/ on a file system the compute nodes share. The workflow profile
-# profiles/default still applies on top of this one (Snakemake loads it for every run): rerun-incomplete,
-# printshellcmds, show-failed-logs; its `cores: 2` only bounds the rule `all`, run on the login node.
+# checkout, results/ and .snakemake/ on a file system the compute nodes share.
 #
 # How a rule's declaration becomes sbatch options (no cluster names inside workflow/rules/*.smk):
 #   threads: N             -> --cpus-per-task=N  (a `cpus_per_task` resource, set below, wins)
@@ -21,6 +23,9 @@ jobs: 100                 # SLURM jobs queued or running at once
 latency-wait: 60          # seconds an output may take to appear on the shared file system
 retries: 2                # a failed, cancelled (scancel), timed-out or out-of-memory job is resubmitted
 rerun-incomplete: true    # after a killed Snakemake, half-written outputs are redone, never reused
+keep-going: true          # a job that failed all its retries stops only what depends on it
+printshellcmds: true
+show-failed-logs: true    # a failed job's rule log in Snakemake's output
 max-status-checks-per-second: 1
 slurm-requeue: true       # sbatch --requeue: SLURM itself requeues a preempted or node-failed job
 # Job states from squeue, not sacct: the plugin (2.8.0) compares sacct's state literally, and sacct
