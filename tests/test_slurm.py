@@ -22,8 +22,6 @@ import yaml
 
 from test_workflow import REPO, SNAKEMAKE, _comparable, _equal, fresh_checkout, snakemake
 
-pytestmark = [pytest.mark.slurm, pytest.mark.slow]
-
 SCRIPT = REPO / "scripts" / "local_slurm.sh"
 PARTITION = ACCOUNT = "ergorl"  # what scripts/local_slurm.sh creates
 VICTIM = "retarget"  # the longest smoke job: cancelled mid-run, Snakemake must resubmit it
@@ -114,6 +112,31 @@ def time_limit(minutes: int) -> str:
     return f"{minutes // 60:02d}:{minutes % 60:02d}:00"
 
 
+def test_rules_declare_runtime_and_name_no_cluster():
+    """Every rule states its wall time for a scheduler; no rule file names the cluster (profiles do)."""
+    for smk in sorted((REPO / "workflow/rules").glob("*.smk")):
+        text = smk.read_text()
+        assert "slurm" not in text.lower(), smk.name
+        for block in re.split(r"\n\s*(?=rule \w+:)", text)[1:]:
+            rule = re.match(r"rule (\w+):", block).group(1)
+            resources = re.search(r"resources:\n((?:\s+\w+=.*\n)+)", block)
+            assert resources and re.search(r"^\s+runtime=\d+", resources.group(1), re.M), f"{smk.name}: {rule}"
+
+
+def test_the_profile_plans_the_smoke_workflow(tmp_path):
+    """Without a cluster: the site profile parses (plugin installed) and every job has memory and time."""
+    run = fresh_checkout(tmp_path / "run")
+    dry = subprocess.run([SNAKEMAKE, "--profile", "profiles/slurm", "--workflow-profile", "none", *SMOKE, "-n",
+                          "--cores", "1024"], capture_output=True, text=True, cwd=run,
+                         env={**os.environ, "PYTHONPATH": str(run / "src")})
+    assert dry.returncode == 0, dry.stderr[-4000:]
+    plan = planned_jobs(dry.stdout + dry.stderr)
+    assert VICTIM in plan and len(plan) >= 10
+    assert all(job["mem_mb"] >= 1000 and job["runtime"] >= 5 for job in plan.values()), plan
+
+
+@pytest.mark.slurm
+@pytest.mark.slow
 def test_smoke_workflow_on_slurm_equals_a_local_run(cluster, tmp_path):
     t_start = time.monotonic()
     local, run = fresh_checkout(tmp_path / "local"), fresh_checkout(tmp_path / "slurm")
