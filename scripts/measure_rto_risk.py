@@ -23,7 +23,6 @@ import yaml
 
 from ergorl.parallel import map_isolated
 from ergorl.risk.features import EpisodeContext, FeatureSpec, to_unit, window_features
-from ergorl.risk.posture import BodyIndex
 from ergorl.risk.windows import rollout_frames, window_ends
 from ergorl.sim.contacts import reference_static_support
 from ergorl.sim.executor import Executor
@@ -44,8 +43,7 @@ def _clip_risks(args: tuple) -> list[dict]:
         scene = rto_scene(row, reference, k, scene_settings, seed)
         executor = Executor(xml, scene=scene, limits=limits, record=False)
         static = reference_static_support(executor.model, reference)
-        block, reason = rollout_frames(executor, reference, 0, targets, static, BodyIndex.of(executor.model),
-                                       scene.payload_kg)
+        block, reason = rollout_frames(executor, reference, 0, targets, static, scene.payload_kg)
         context = EpisodeContext(scene.payload_kg, scene.kind, subject)
         risks = [window_features(block.window(end, spec.window_frames), context, spec).rule_risk
                  for end in window_ends(len(block), spec.window_frames, spec.stride)]

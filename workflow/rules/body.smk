@@ -61,6 +61,6 @@ rule retarget:
     threads: 2
     resources:
         mem_mb=4000,
-        runtime=5,  # minutes: 3x the 92 s of benchmarks/body/retarget.tsv (default config), at least 5
+        runtime=15,  # minutes: 3x the 210 s of benchmarks/body/retarget.tsv (default config, a loaded 2-core machine), at least 5
     script:
         "../scripts/retarget.py"

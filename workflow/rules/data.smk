@@ -20,7 +20,7 @@ if USE_EMBEDDED_SMPL:
         threads: 1
         resources:
             mem_mb=2000,
-            runtime=5,  # minutes: 3x the 2 s of benchmarks/data/embedded_smpl.tsv (default config), at least 5
+            runtime=5,  # minutes: 3x the 2 s of benchmarks/data/embedded_smpl.tsv (default config, a loaded 2-core machine), at least 5
         script:
             "../scripts/embedded_smpl.py"
 
@@ -50,7 +50,7 @@ if USE_EMBEDDED_DATA:
         threads: 1
         resources:
             mem_mb=4000,
-            runtime=5,  # minutes: 3x the 43 s of benchmarks/data/embedded_dataset.tsv (default config), at least 5
+            runtime=5,  # minutes: 3x the 93 s of benchmarks/data/embedded_dataset.tsv (default config, a loaded 2-core machine), at least 5
         script:
             "../scripts/embedded_dataset.py"
 
@@ -83,6 +83,6 @@ rule clips:
     threads: 1
     resources:
         mem_mb=6000,
-        runtime=5,  # minutes: 3x the 55 s of benchmarks/data/clips.tsv (default config), at least 5
+        runtime=5,  # minutes: 3x the 72 s of benchmarks/data/clips.tsv (default config, a loaded 2-core machine), at least 5
     script:
         "../scripts/clips.py"

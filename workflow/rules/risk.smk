@@ -24,7 +24,7 @@ rule risk_windows:
     threads: 2
     resources:
         mem_mb=4000,
-        runtime=5,  # minutes: 3x the 49 s of benchmarks/risk/risk_windows.tsv (default config), at least 5
+        runtime=10,  # minutes: 3x the 161 s of benchmarks/risk/risk_windows.tsv (default config, a loaded 2-core machine), at least 5
     script:
         "../scripts/risk_windows.py"
 
@@ -47,7 +47,7 @@ rule train_teacher:
     threads: 1
     resources:
         mem_mb=4000,
-        runtime=5,  # minutes: 3x the 31 s of benchmarks/risk/train_teacher.tsv (default config), at least 5
+        runtime=5,  # minutes: 3x the 67 s of benchmarks/risk/train_teacher.tsv (default config, a loaded 2-core machine), at least 5
     script:
         "../scripts/train_teacher.py"
 
@@ -70,7 +70,7 @@ rule calibrate_teacher:
     threads: 1
     resources:
         mem_mb=4000,
-        runtime=5,  # minutes: 3x the 27 s of benchmarks/risk/calibrate_teacher.tsv (default config), at least 5
+        runtime=5,  # minutes: 3x the 46 s of benchmarks/risk/calibrate_teacher.tsv (default config, a loaded 2-core machine), at least 5
     script:
         "../scripts/calibrate_teacher.py"
 
@@ -97,7 +97,7 @@ rule distill_student:
     threads: 1
     resources:
         mem_mb=4000,
-        runtime=5,  # minutes: 3x the 47 s of benchmarks/risk/distill_student.tsv (default config), at least 5
+        runtime=5,  # minutes: 3x the 67 s of benchmarks/risk/distill_student.tsv (default config, a loaded 2-core machine), at least 5
     script:
         "../scripts/distill_student.py"
 
@@ -125,6 +125,6 @@ rule evaluate_risk:
     threads: 1
     resources:
         mem_mb=4000,
-        runtime=5,  # minutes: 3x the 81 s of benchmarks/risk/evaluate_risk.tsv (default config), at least 5
+        runtime=5,  # minutes: 3x the 100 s of benchmarks/risk/evaluate_risk.tsv (default config, a loaded 2-core machine), at least 5
     script:
         "../scripts/evaluate_risk.py"

@@ -24,6 +24,6 @@ rule reference_rollouts:
     threads: 2
     resources:
         mem_mb=4000,
-        runtime=5,  # minutes: 3x the 20 s of benchmarks/sim/reference_rollouts.tsv (default config), at least 5
+        runtime=5,  # minutes: 3x the 79 s of benchmarks/sim/reference_rollouts.tsv (default config, a loaded 2-core machine), at least 5
     script:
         "../scripts/reference_rollouts.py"
