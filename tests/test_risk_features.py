@@ -81,9 +81,9 @@ def test_neck_arms_and_knees(model):
     assert cues_of(model, pose(model), feet=(True, False))["bilateral_support"] == 0.0
 
 
-def block_of(model: mujoco.MjModel, poses: list[np.ndarray], compression_n: float = 500.0) -> F.FrameBlock:
-    data = mujoco.MjData(model)
-    index = BodyIndex.of(model)
+def kinematic_states(model: mujoco.MjModel, poses) -> tuple[np.ndarray, np.ndarray]:
+    """(xpos, xmat) of the risk's bodies for kinematic poses (no physics), stacked over poses."""
+    data, index = mujoco.MjData(model), BodyIndex.of(model)
     xs, rs = [], []
     for q in poses:
         data.qpos[:] = q
@@ -91,10 +91,15 @@ def block_of(model: mujoco.MjModel, poses: list[np.ndarray], compression_n: floa
         x, r = read_state(data, index)
         xs.append(x)
         rs.append(r)
+    return np.stack(xs), np.stack(rs)
+
+
+def block_of(model: mujoco.MjModel, poses: list[np.ndarray], compression_n: float = 500.0) -> F.FrameBlock:
     n = len(poses)
     qs = np.stack(poses)
-    return F.FrameBlock(joint_angles=qs[:, 7:], joint_velocities=np.gradient(qs[:, 7:], axis=0) * 30, xpos=np.stack(xs),
-                        xmat=np.stack(rs), feet_on_floor=np.ones((n, 2), bool), compression_n=np.full(n, compression_n),
+    xpos, xmat = kinematic_states(model, poses)
+    return F.FrameBlock(joint_angles=qs[:, 7:], joint_velocities=np.gradient(qs[:, 7:], axis=0) * 30, xpos=xpos,
+                        xmat=xmat, feet_on_floor=np.ones((n, 2), bool), compression_n=np.full(n, compression_n),
                         flexion_moment_nm=np.full(n, 20.0), axial_force_n=np.full(n, 400.0), com_margin_m=np.full(n, 0.05))
 
 

@@ -10,6 +10,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from test_risk_features import kinematic_states
+
 from ergorl.risk import features as F
 from ergorl.risk.posture import BODIES, CUE_INDEX, CUE_NAMES, FRAMES, BodyIndex, posture_cues, read_state
 from ergorl.risk.tracker import RiskWindowTracker, preroll, preroll_frames
@@ -151,16 +153,9 @@ def test_the_preroll_is_the_reference_before_the_start(envs):
 
 def kinematic_frames(model: mujoco.MjModel, poses: np.ndarray, feet: np.ndarray, loads: np.ndarray) -> F.FrameBlock:
     """Frames of kinematic poses with made-up loads (no physics)."""
-    data, index = mujoco.MjData(model), BodyIndex.of(model)
-    xs, rs = [], []
-    for q in poses:
-        data.qpos[:] = q
-        mujoco.mj_kinematics(model, data)
-        x, r = read_state(data, index)
-        xs.append(x)
-        rs.append(r)
+    xpos, xmat = kinematic_states(model, poses)
     return F.FrameBlock(joint_angles=poses[:, 7:], joint_velocities=np.gradient(poses[:, 7:], axis=0) * 30,
-                        xpos=np.stack(xs), xmat=np.stack(rs), feet_on_floor=feet, compression_n=loads,
+                        xpos=xpos, xmat=xmat, feet_on_floor=feet, compression_n=loads,
                         flexion_moment_nm=loads / 40, axial_force_n=loads / 2,
                         com_margin_m=np.where(feet[:, 0], 0.05, -np.inf))
 

@@ -3,15 +3,13 @@
 
 from __future__ import annotations
 
-import functools
-
 import numpy as np
 
 from ergorl.embedded import kinematics as kin
-from ergorl.embedded.reaching import REACH_FRACTION, WORK_FREQUENCY, HoldTiming, hold_cycle, oscillation, working_arms
-from ergorl.embedded.stance import (
-    ActivityPlan, cyclic_schedule, neutral_channels, sample_stance, schedule_plan, shoulder_positions, solve_posture,
+from ergorl.embedded.reaching import (
+    POSTURE_REST, REACH_FRACTION, UP, HoldTiming, hold_task_plan, working_arms,
 )
+from ergorl.embedded.stance import ActivityPlan, sample_stance, shoulder_positions, solve_posture
 from ergorl.embedded.subject import BodyMetrics, SubjectHabits
 
 FLOOR_KNEE_DEG = (95.0, 120.0)  # knee flexion of the crouch
@@ -34,7 +32,6 @@ def plan_floor_work(metrics: BodyMetrics, habits: SubjectHabits, rng: np.random.
     """Crouch, reach forward to a work spot on the floor with the working arm(s), work there, rise."""
     stance = sample_stance(metrics, habits, rng)
     arms = working_arms(habits, rng)
-    up = np.array([0.0, 0.0, 1.0])
     centre = np.array([*stance.centre, 0.0])
 
     def crouch_pose() -> dict[str, object]:
@@ -46,7 +43,7 @@ def plan_floor_work(metrics: BodyMetrics, habits: SubjectHabits, rng: np.random.
                    "neck": np.deg2rad(rng.uniform(*FLOOR_NECK_FLEXION_DEG))}
         ahead = np.cos(bearing) * stance.forward + np.sin(bearing) * stance.left
         spot = (centre + rng.uniform(*FLOOR_SPOT_FORWARD) * metrics.leg_length * ahead
-                + rng.uniform(*FLOOR_SPOT_HEIGHT) * metrics.leg_length * up)
+                + rng.uniform(*FLOOR_SPOT_HEIGHT) * metrics.leg_length * UP)
         medial = np.stack([-stance.left, stance.left]) * (0.12 if arms.all() else 0.0)
         shoulders = shoulder_positions(solve_posture(metrics, stance, **posture))
         targets = np.zeros((2, 3))
@@ -58,14 +55,5 @@ def plan_floor_work(metrics: BodyMetrics, habits: SubjectHabits, rng: np.random.
                                                          **posture))
         return {**posture, "hand_weight": arms, "hand_target": targets}
 
-    neutral = neutral_channels(stance)
-    rest = {k: neutral[k] for k in ("knee", "pelvis_pitch", "spine", "neck", "hand_weight")}
-
-    def cycle() -> list:
-        return hold_cycle(rng, habits.tempo, FLOOR_TIMING, crouch_pose(), rest)
-
-    schedule, cycles = cyclic_schedule(stance, rng, cycle, total)
-    phase = float(rng.uniform(0.0, 2.0 * np.pi))
-    work = functools.partial(oscillation, lateral=stance.left, up=up, amplitude=FLOOR_WORK_AMPLITUDE,
-                             frequency=WORK_FREQUENCY * habits.tempo, phase=phase, vertical_share=0.3)
-    return schedule_plan(metrics, stance, schedule, t, {"cycles": cycles, "both_arms": float(arms.all())}, work)
+    return hold_task_plan(metrics, habits, rng, t, total, stance, FLOOR_TIMING, crouch_pose, POSTURE_REST,
+                          FLOOR_WORK_AMPLITUDE, 0.3, {"both_arms": float(arms.all())})

@@ -3,15 +3,10 @@ lean back and look up, and work there (drilling or fixing at a ceiling)."""
 
 from __future__ import annotations
 
-import functools
-
 import numpy as np
 
-from ergorl.embedded.reaching import REACH_FRACTION, WORK_FREQUENCY, HoldTiming, hold_cycle, oscillation, working_arms
-from ergorl.embedded.schedule import Phase
-from ergorl.embedded.stance import (
-    ActivityPlan, cyclic_schedule, neutral_channels, sample_stance, schedule_plan, shoulder_positions, solve_posture,
-)
+from ergorl.embedded.reaching import REACH_FRACTION, HoldTiming, hold_task_plan, working_arms
+from ergorl.embedded.stance import ActivityPlan, sample_stance, shoulder_positions, solve_posture
 from ergorl.embedded.subject import BodyMetrics, SubjectHabits
 
 OVERHEAD_WORK_AMPLITUDE = 0.03  # m, side-to-side "work" motion of the raised hands
@@ -47,7 +42,6 @@ def plan_overhead(metrics: BodyMetrics, habits: SubjectHabits, rng: np.random.Ge
     """Raise the hands towards the preferred reach height, work there with small motions, lower them."""
     stance = sample_stance(metrics, habits, rng)
     arms = working_arms(habits, rng)
-    up = np.array([0.0, 0.0, 1.0])
     habit = float(np.clip((habits.reach_height - REACH_HEIGHT_HABITS[0]) / np.ptp(REACH_HEIGHT_HABITS), 0.0, 1.0))
     wish = (OVERHEAD_HEIGHT[0] + habit * np.ptp(OVERHEAD_HEIGHT)) * metrics.stature
     posture = {"collar": np.deg2rad(12.0) * arms,
@@ -57,16 +51,6 @@ def plan_overhead(metrics: BodyMetrics, habits: SubjectHabits, rng: np.random.Ge
     targets, reached = overhead_hand_targets(shoulders, wish, stance.forward, stance.left,
                                              metrics.arm_length, bool(arms.all()))
     raised = {**posture, "hand_weight": arms, "hand_target": targets}
-    neutral = neutral_channels(stance)
-    lowered = {k: neutral[k] for k in ("collar", "spine", "neck", "hand_weight")}
-
-    def cycle() -> list[Phase]:
-        return hold_cycle(rng, habits.tempo, OVERHEAD_TIMING, raised, lowered)
-
-    schedule, cycles = cyclic_schedule(stance, rng, cycle, total)
-    phase = float(rng.uniform(0.0, 2.0 * np.pi))
-    work = functools.partial(oscillation, lateral=stance.left, up=up, amplitude=OVERHEAD_WORK_AMPLITUDE,
-                             frequency=WORK_FREQUENCY * habits.tempo, phase=phase, vertical_share=0.6)
-    params = {"cycles": cycles, "both_arms": float(arms.all()), "hand_target_height": reached,
-              "hand_wish_height": wish}
-    return schedule_plan(metrics, stance, schedule, t, params, work)
+    params = {"both_arms": float(arms.all()), "hand_target_height": reached, "hand_wish_height": wish}
+    return hold_task_plan(metrics, habits, rng, t, total, stance, OVERHEAD_TIMING, lambda: raised,
+                          ("collar", "spine", "neck", "hand_weight"), OVERHEAD_WORK_AMPLITUDE, 0.6, params)

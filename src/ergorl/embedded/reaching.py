@@ -7,7 +7,7 @@ oscillation of a task hold, and the phases of one task-hold cycle.
 from __future__ import annotations
 
 import functools
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 
 import numpy as np
@@ -15,7 +15,8 @@ import numpy as np
 from ergorl.embedded import kinematics as kin
 from ergorl.embedded.schedule import Phase, jitter
 from ergorl.embedded.stance import (
-    ActivityPlan, cyclic_schedule, neutral_channels, sample_stance, schedule_plan, shoulder_positions, solve_posture,
+    ActivityPlan, Stance, cyclic_schedule, neutral_channels, sample_stance, schedule_plan, shoulder_positions,
+    solve_posture,
 )
 from ergorl.embedded.subject import BodyMetrics, SubjectHabits
 
@@ -25,6 +26,8 @@ REACH_SPINE_FLEXION_DEG = (15.0, 40.0)
 REACH_NECK_DEG = (-10.0, 25.0)  # neck flexion (< 0: looking ahead, > 0: down at the hands)
 REACH_DOWN_DEG = (10.0, 45.0)  # the reach's direction below the horizontal
 REACH_BEARING_DEG = 40.0  # the reach's direction up to this far to either side (the trunk twists half)
+UP = np.array([0.0, 0.0, 1.0])
+POSTURE_REST = ("knee", "pelvis_pitch", "spine", "neck", "hand_weight")  # channels a hold task returns to neutral
 MANIPULATION_AMPLITUDE = 0.015  # m, small hand motion while holding a forward reach
 WORK_FREQUENCY = 1.2  # Hz at tempo 1
 
@@ -78,6 +81,27 @@ def hold_cycle(rng: np.random.Generator, tempo: float, timing: HoldTiming, pose:
     ]
 
 
+def hold_task_plan(metrics: BodyMetrics, habits: SubjectHabits, rng: np.random.Generator, t: np.ndarray,
+                   total: float, stance: Stance, timing: HoldTiming, pose: Callable[[], Mapping[str, object]],
+                   rest_channels: tuple[str, ...], amplitude: float, vertical_share: float,
+                   params: Mapping[str, float]) -> ActivityPlan:
+    """A task-hold activity: quiet standing, cycles of :func:`hold_cycle` to ``pose()`` (called once
+    per cycle) and back to the neutral ``rest_channels``, with the figure-of-eight work motion of
+    ``amplitude`` (m) during the holds, then quiet standing; ``params`` are recorded after the
+    number of cycles."""
+    neutral = neutral_channels(stance)
+    rest = {k: neutral[k] for k in rest_channels}
+
+    def cycle() -> list[Phase]:
+        return hold_cycle(rng, habits.tempo, timing, pose(), rest)
+
+    schedule, cycles = cyclic_schedule(stance, rng, cycle, total)
+    phase = float(rng.uniform(0.0, 2.0 * np.pi))
+    work = functools.partial(oscillation, lateral=stance.left, up=UP, amplitude=amplitude,
+                             frequency=WORK_FREQUENCY * habits.tempo, phase=phase, vertical_share=vertical_share)
+    return schedule_plan(metrics, stance, schedule, t, {"cycles": cycles, **params}, work)
+
+
 REACH_TIMING = HoldTiming("reach_forward", "reach_forward", move=1.0, hold=3.0, back=0.9, rest=0.6, hold_spread=0.3)
 
 
@@ -86,7 +110,6 @@ def plan_forward_reach(metrics: BodyMetrics, habits: SubjectHabits, rng: np.rand
     """Reach forward and down (to one side, twisting) with the working arm(s), hold with small motions, return."""
     stance = sample_stance(metrics, habits, rng)
     arms = working_arms(habits, rng)
-    up = np.array([0.0, 0.0, 1.0])
 
     def reach_pose() -> dict[str, object]:
         bearing = np.deg2rad(rng.uniform(-REACH_BEARING_DEG, REACH_BEARING_DEG))
@@ -95,7 +118,7 @@ def plan_forward_reach(metrics: BodyMetrics, habits: SubjectHabits, rng: np.rand
                    "knee": np.deg2rad(rng.uniform(6.0, 20.0)), "neck": np.deg2rad(rng.uniform(*REACH_NECK_DEG))}
         down = np.deg2rad(rng.uniform(*REACH_DOWN_DEG))
         ahead = np.cos(bearing) * stance.forward + np.sin(bearing) * stance.left
-        direction = np.cos(down) * ahead - np.sin(down) * up
+        direction = np.cos(down) * ahead - np.sin(down) * UP
         medial = np.stack([-stance.left, stance.left]) * (0.15 if arms.all() else 0.0)
         targets = np.zeros((2, 3))
         shoulders = shoulder_positions(solve_posture(metrics, stance, **posture))
@@ -105,14 +128,5 @@ def plan_forward_reach(metrics: BodyMetrics, habits: SubjectHabits, rng: np.rand
                                                          **posture))
         return {**posture, "hand_weight": arms, "hand_target": targets}
 
-    neutral = neutral_channels(stance)
-    rest = {k: neutral[k] for k in ("knee", "pelvis_pitch", "spine", "neck", "hand_weight")}
-
-    def cycle() -> list[Phase]:
-        return hold_cycle(rng, habits.tempo, REACH_TIMING, reach_pose(), rest)
-
-    schedule, cycles = cyclic_schedule(stance, rng, cycle, total)
-    phase = float(rng.uniform(0.0, 2.0 * np.pi))
-    wobble = functools.partial(oscillation, lateral=stance.left, up=up, amplitude=MANIPULATION_AMPLITUDE,
-                               frequency=WORK_FREQUENCY * habits.tempo, phase=phase, vertical_share=0.5)
-    return schedule_plan(metrics, stance, schedule, t, {"cycles": cycles, "both_arms": float(arms.all())}, wobble)
+    return hold_task_plan(metrics, habits, rng, t, total, stance, REACH_TIMING, reach_pose, POSTURE_REST,
+                          MANIPULATION_AMPLITUDE, 0.5, {"both_arms": float(arms.all())})
