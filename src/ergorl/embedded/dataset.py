@@ -75,6 +75,9 @@ ACTIVITY_ACTION_LABELS: dict[tuple[str, str], tuple[list[str], str, str]] = {
                                 "picking something up from the floor beside the feet"),
     ("twist_lift", "straighten"): (["stand up", "bend"], "straighten up from bend", "straightening back up"),
     ("floor_work", "stand_up"): (["stand up", "crouch"], "rise from crouch", "rising from a crouch"),
+    ("walk_turn", "walk"): (["walk", "carry something"], "walk carrying object", "walking with a load in both hands"),
+    ("walk_turn", "turn"): (["turn", "walk", "carry something"], "turn carrying object",
+                            "turning around the corner carrying a load"),
 }
 TRANSITION = (["transition"], "transition", "transition")
 TRANSITION_HALF_S = 0.15

@@ -149,7 +149,7 @@ def plan_lift(activity: str, metrics: BodyMetrics, habits: SubjectHabits, rng: n
         ]
 
     schedule, cycles = cyclic_schedule(stance, rng, cycle, total)
-    params = {"lift_strategy_effective": strategy, "cycles": cycles, "twist_side": side if twisting else 0.0,
+    params = {"lift_strategy_effective": strategy, "cycles": cycles, "twist_side": side,
               "depth_mean": float(np.mean(depths[: 2 * cycles])),
               "hand_height_mean": float(np.mean(heights[: 2 * cycles]))}
     return schedule_plan(metrics, stance, schedule, t, params)

@@ -15,8 +15,9 @@ from scipy.ndimage import gaussian_filter1d, minimum_filter1d
 
 from ergorl.embedded import kinematics as kin
 from ergorl.embedded.gait import (
-    CARRY_DROP, CARRY_FORWARD, CROUCH_WALK, GAIT_ENVELOPE_WINDOW, GAIT_REACH_MARGIN, MIN_STEPS, SWING_LIFT_KEYS, SWING_PITCH_TIMES, TIME_GRID_DT,
-    TRUNK_COUNTER_ROTATION, TURN_ANGLE_DEG, TURN_PROFILE_STRETCH, TURN_RADIUS, WALK, Footstep, GaitStyle, WalkPath,
+    CARRY_DROP, CARRY_FORWARD, CROUCH_WALK, GAIT_ENVELOPE_WINDOW, GAIT_REACH_MARGIN, MIN_STEPS, SWING_LIFT_KEYS,
+    SWING_PITCH_TIMES, TIME_GRID_DT, TRUNK_COUNTER_ROTATION, TURN_ANGLE_DEG, TURN_PROFILE_STRETCH, TURN_RADIUS, WALK,
+    Footstep, GaitStyle, WalkPath,
 )
 from ergorl.embedded.plan import CONTACT_FLAT, CONTACT_SWING, CONTACT_TOE, BodyPlan, FootTracks, HandPlan
 from ergorl.embedded.profiles import Keyframes, minimum_jerk, minimum_jerk_integral, window_bump, wrap_angle
