@@ -24,7 +24,6 @@ from __future__ import annotations
 
 import argparse
 import statistics
-import sys
 import tempfile
 import time
 from pathlib import Path
@@ -36,6 +35,7 @@ from ergorl.rates import CONTROL_SUBSTEPS
 from ergorl.sim import humanoid as H
 from ergorl.sim import standing as ST
 from ergorl.sim.executor import Executor
+from other_checkout import other_ergorl
 
 SUBJECT = (1.75, 75.0, "male")
 EPISODE_STEPS = 240
@@ -72,19 +72,10 @@ def executor_from(src: str, xml: Path) -> object:
     """An executor built from the ``ergorl`` package under ``src`` (another checkout): its modules
     are imported under their own names and then set aside, so this process's ``ergorl`` stays
     the one it started with; the returned object keeps the other code alive."""
-    ours = {k: v for k, v in sys.modules.items() if k == "ergorl" or k.startswith("ergorl.")}
-    for k in ours:
-        del sys.modules[k]
-    sys.path.insert(0, src)
-    try:
+    with other_ergorl(src):
         from ergorl.sim.executor import Executor as OtherExecutor
 
         return OtherExecutor(xml)
-    finally:
-        sys.path.remove(src)
-        for k in [k for k in sys.modules if k == "ergorl" or k.startswith("ergorl.")]:
-            del sys.modules[k]
-        sys.modules.update(ours)
 
 
 def main() -> None:

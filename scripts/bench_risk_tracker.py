@@ -23,7 +23,6 @@ from __future__ import annotations
 
 import argparse
 import statistics
-import sys
 import tempfile
 import time
 from collections.abc import Callable
@@ -41,6 +40,7 @@ from ergorl.sim.executor import Executor
 from ergorl.sim.frames import FrameTable
 from ergorl.sim.safety import SafetyLimits
 from ergorl.sim.tables import HINGE_QPOS, JOINT_NAMES
+from other_checkout import other_ergorl
 
 SUBJECT = (1.75, 75.0, "male")
 SPEC = FeatureSpec(window_frames=32, stride=8, coupling=1, control_dt_s=1 / 30, tail_threshold=0.8,
@@ -67,22 +67,13 @@ def median_of(fn: Callable[[], float], repeats: int) -> float:
 def window_features_from(src: str) -> Callable:
     """``window_features`` of the ``ergorl`` package under ``src`` (another checkout), imported under
     its own names and set aside so that this process's ``ergorl`` stays the one it started with."""
-    ours = {k: v for k, v in sys.modules.items() if k == "ergorl" or k.startswith("ergorl.")}
-    for k in ours:
-        del sys.modules[k]
-    sys.path.insert(0, src)
-    try:
+    with other_ergorl(src):
         from ergorl.risk import features as other
 
-        def call(block: FrameBlock, context: EpisodeContext, spec: FeatureSpec):
-            return other.window_features(other.FrameBlock(**block.arrays()), other.EpisodeContext(*vars(context).values()),
-                                         other.FeatureSpec(**spec.to_dict()))
-        return call
-    finally:
-        sys.path.remove(src)
-        for k in [k for k in sys.modules if k == "ergorl" or k.startswith("ergorl.")]:
-            del sys.modules[k]
-        sys.modules.update(ours)
+    def call(block: FrameBlock, context: EpisodeContext, spec: FeatureSpec):
+        return other.window_features(other.FrameBlock(**block.arrays()), other.EpisodeContext(*vars(context).values()),
+                                     other.FeatureSpec(**spec.to_dict()))
+    return call
 
 
 def main() -> None:
