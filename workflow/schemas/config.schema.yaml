@@ -197,4 +197,104 @@ properties:
         properties:
           teacher_samples: {type: integer, minimum: 1, default: 64}
           timing_repeats: {type: integer, minimum: 1, default: 20}
+  rl:
+    type: object
+    additionalProperties: false
+    default: {}
+    properties:
+      env:
+        type: object
+        additionalProperties: false
+        default: {}
+        properties:
+          residual_bound_rad:
+            type: object
+            additionalProperties: false
+            default: {abdomen: 0.15, neck: 0.15, shoulder: 0.2, elbow: 0.2, hip: 0.15, knee: 0.2, ankle: 0.1}
+            properties:
+              abdomen: {type: number, exclusiveMinimum: 0, maximum: 1}
+              neck: {type: number, exclusiveMinimum: 0, maximum: 1}
+              shoulder: {type: number, exclusiveMinimum: 0, maximum: 1}
+              elbow: {type: number, exclusiveMinimum: 0, maximum: 1}
+              hip: {type: number, exclusiveMinimum: 0, maximum: 1}
+              knee: {type: number, exclusiveMinimum: 0, maximum: 1}
+              ankle: {type: number, exclusiveMinimum: 0, maximum: 1}
+            required: [abdomen, neck, shoulder, elbow, hip, knee, ankle]
+          snippet_offsets:
+            type: array
+            items: {type: integer, minimum: 1}
+            minItems: 1
+            default: [1, 2, 4, 8]
+          phase_tokens: {type: integer, minimum: 1, default: 8}
+          action_clip: {type: number, exclusiveMinimum: 0, default: 3.0}
+          residual_filter: {type: number, minimum: 0, exclusiveMaximum: 1, default: 0.0}
+          max_start_frame: {type: integer, minimum: 0, default: 0}
+          obs_clip: {type: number, exclusiveMinimum: 0, default: 10.0}
+          split: {enum: [train, val], default: train}
+      reward:
+        type: object
+        additionalProperties: false
+        default: {}
+        properties:
+          terminal_penalty: {type: number, minimum: 0, default: 100.0}
+          joint_pose_rad: {type: number, exclusiveMinimum: 0, default: 0.15}
+          key_body_m: {type: number, exclusiveMinimum: 0, default: 0.10}
+          root_m: {type: number, exclusiveMinimum: 0, default: 0.10}
+          goal_m: {type: number, exclusiveMinimum: 0, default: 0.10}
+          action_rate_rad: {type: number, exclusiveMinimum: 0, default: 0.02}
+          joint_accel_rad_s2: {type: number, exclusiveMinimum: 0, default: 60.0}
+          foot_slip_m_s: {type: number, exclusiveMinimum: 0, default: 0.10}
+          com_margin_m: {type: number, exclusiveMinimum: 0, default: 0.03}
+          task_parts:
+            type: object
+            additionalProperties: false
+            default: {pose: 1.0, key_bodies: 1.0, root: 1.0, goal: 1.0}
+            properties:
+              pose: {type: number, minimum: 0}
+              key_bodies: {type: number, minimum: 0}
+              root: {type: number, minimum: 0}
+              goal: {type: number, minimum: 0}
+            required: [pose, key_bodies, root, goal]
+          physics_parts:
+            type: object
+            additionalProperties: false
+            default: {slip: 1.0, balance: 0.0}
+            properties:
+              slip: {type: number, minimum: 0}
+              balance: {type: number, minimum: 0}
+            required: [slip, balance]
+      curriculum:
+        type: array
+        minItems: 1
+        default:
+          - {step: 0, task: 0.6, smooth: 0.2, energy: 0.1, physics: 0.1, risk: 0.0}
+          - {step: 50000, task: 0.6, smooth: 0.2, energy: 0.1, physics: 0.1, risk: 0.0}
+          - {step: 150000, task: 0.4, smooth: 0.1, energy: 0.05, physics: 0.05, risk: 0.2}
+        items:
+          type: object
+          additionalProperties: false
+          required: [step]
+          properties:
+            step: {type: integer, minimum: 0}
+            payload_scale: {type: number, minimum: 0}
+            task: {type: number, minimum: 0}
+            risk: {type: number, minimum: 0}
+            smooth: {type: number, minimum: 0}
+            energy: {type: number, minimum: 0}
+            physics: {type: number, minimum: 0}
+      methods:
+        type: object
+        minProperties: 1
+        default:
+          spo: {risk: false, alpha_tail: 0.0}
+          ppo: {risk: true, alpha_tail: 0.0}
+          proposed: {risk: true, alpha_tail: 1.0}
+          no_subject: {risk: true, alpha_tail: 1.0, subject: false}
+        additionalProperties:
+          type: object
+          additionalProperties: false
+          properties:
+            risk: {type: boolean, default: true}
+            alpha_tail: {type: number, minimum: 0, default: 1.0}
+            subject: {type: boolean, default: true}
 required: [selection]

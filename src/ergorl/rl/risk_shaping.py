@@ -1,0 +1,118 @@
+"""The risk term of the reward: the risk student on every environment's post-transition window.
+
+:class:`RiskScorer` keeps one :class:`~ergorl.risk.tracker.RiskWindowTracker` over ``n`` envs and
+the student; after a vector step it pushes each environment's new frame, aggregates all windows
+at once and runs the student once (one forward call for all envs). :class:`RiskShaping` is the
+SB3 ``VecEnvWrapper`` that does this for a vector env of :class:`~ergorl.rl.env.CorrectionEnv`:
+it reads each env's frame record from ``info["risk_frame"]`` and, at every (auto-)reset, the
+episode's context and pre-roll from the reset infos, and adds ``w_risk(t) * R_risk`` to the
+rewards. At an episode end the step's frame is the terminal state's (the window of
+``terminal_observation``), scored before the next episode's pre-roll replaces it.
+
+R_risk = -(mu_hat + alpha_tail * rho_hat); a window with a non-finite feature (a diverged
+physics step) scores the worst, -(1 + alpha_tail). Wrap it directly around the base vector env
+(before VecNormalize), so the student sees raw features and the shaped reward is normalised with
+the rest.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper
+
+from ergorl.risk.features import EpisodeContext, FeatureSpec
+from ergorl.risk.models import RiskStudent, load_student
+from ergorl.risk.posture import BODIES, FRAMES
+from ergorl.risk.tracker import RiskWindowTracker
+from ergorl.rl.curriculum import curriculum_at
+from ergorl.rl.settings import Curriculum, Method
+from ergorl.sim.frames import FrameTable
+
+
+class RiskScorer:
+    """Tracker + student for ``n_envs`` environments: :meth:`reset` per episode, :meth:`score` per step."""
+
+    def __init__(self, student: RiskStudent | str | Path, spec: FeatureSpec, n_envs: int) -> None:
+        self.student = load_student(student, spec) if isinstance(student, (str, Path)) else student
+        self.tracker = RiskWindowTracker(spec, n_envs)
+        self.tracker.require(self.student.spec, str(student) if isinstance(student, (str, Path)) else "student")
+        self.n_envs = n_envs
+
+    def reset(self, env: int, context: EpisodeContext, pre_roll: FrameTable) -> None:
+        self.tracker.reset(env, context, pre_roll)
+
+    def score(self, frames: FrameTable) -> tuple[np.ndarray, np.ndarray]:
+        """Push row ``i`` of ``frames`` as environment ``i``'s new frame; (mu_hat, rho_hat) (n,) of
+        the windows ending there (NaN where a feature is not finite)."""
+        self.tracker.push(frames)
+        x = self.tracker.features().features
+        finite = np.isfinite(x).all(axis=1)
+        if finite.all():
+            return self.student.predict(x)
+        mu, rho = np.full(len(x), np.nan), np.full(len(x), np.nan)
+        if finite.any():
+            mu[finite], rho[finite] = self.student.predict(x[finite])
+        return mu, rho
+
+
+def risk_term(mu: np.ndarray, rho: np.ndarray, alpha_tail: float) -> np.ndarray:
+    """R_risk = -(mu + alpha_tail rho), the worst value -(1 + alpha_tail) where unknown (NaN)."""
+    value = -(mu + alpha_tail * rho)
+    return np.where(np.isfinite(value), value, -(1.0 + alpha_tail))
+
+
+class RiskShaping(VecEnvWrapper):
+    """Adds ``w_risk(t) * R_risk`` to a vector env of CorrectionEnvs (see the module docstring)."""
+
+    def __init__(self, venv: VecEnv, scorer: RiskScorer, method: Method, curriculum: Curriculum) -> None:
+        super().__init__(venv)
+        if scorer.n_envs != venv.num_envs:
+            raise ValueError(f"the scorer tracks {scorer.n_envs} envs, the vector env has {venv.num_envs}")
+        if not hasattr(venv, "reset_infos"):
+            raise TypeError("RiskShaping must wrap the base vector env (DummyVecEnv/SubprocVecEnv) directly")
+        self.scorer = scorer
+        self.method = method
+        self.curriculum = curriculum
+        self._frames = FrameTable.allocate(venv.num_envs, BODIES, FRAMES)
+        self.set_timestep(0)
+
+    def set_timestep(self, timestep: int) -> None:
+        """The curriculum at global ``timestep``, here and in every env (call at rollout start)."""
+        self._risk_weight = curriculum_at(self.curriculum, timestep).weights["risk"] if self.method.risk else 0.0
+        self.venv.env_method("set_timestep", timestep)
+
+    def reset(self) -> np.ndarray:
+        obs = self.venv.reset()
+        for i in range(self.num_envs):
+            self._start(i, self.venv.reset_infos[i])
+        return obs
+
+    def _start(self, env: int, info: dict) -> None:
+        self.scorer.reset(env, info["risk_context"], info["risk_preroll"])
+
+    def step_wait(self):
+        obs, rewards, dones, infos = self.venv.step_wait()
+        _stack_frames(self._frames, [info["risk_frame"] for info in infos])
+        mu, rho = self.scorer.score(self._frames)
+        terms = risk_term(mu, rho, self.method.alpha_tail)
+        rewards = rewards + (self._risk_weight * terms).astype(rewards.dtype)
+        for i, info in enumerate(infos):
+            info["reward_terms"]["risk"] = float(terms[i])
+            info["mu_hat"], info["rho_hat"] = float(mu[i]), float(rho[i])
+            if dones[i]:
+                self._start(i, self.venv.reset_infos[i])
+        return obs, rewards, dones, infos
+
+
+def _stack_frames(out: FrameTable, rows: Sequence[FrameTable]) -> None:
+    """Row ``i`` of ``out`` = row 0 of ``rows[i]``."""
+    for i, row in enumerate(rows):
+        out.joint_angles[i] = row.joint_angles[0]
+        out.joint_velocities[i] = row.joint_velocities[0]
+        out.xpos[i] = row.xpos[0]
+        out.xmat[i] = row.xmat[0]
+        out.feet_on_floor[i] = row.feet_on_floor[0]
+        out.scalars[i] = row.scalars[0]
