@@ -16,6 +16,7 @@ include: "workflow/rules/data.smk"
 include: "workflow/rules/body.smk"
 include: "workflow/rules/sim.smk"
 include: "workflow/rules/risk.smk"
+include: "workflow/rules/rl.smk"
 include: "workflow/rules/report.smk"
 
 
@@ -30,3 +31,4 @@ rule all:
         rules.rto_terminations_figure.output.figure,
         rules.evaluate_risk.output.report,
         rules.risk_calibration_figure.output.figure,
+        rules.observation_stats.output.stats,

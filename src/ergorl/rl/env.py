@@ -1,6 +1,13 @@
-"""``CorrectionEnv``: one retargeted clip in a scene with a payload, corrected by joint residuals.
+"""The correction environment: one retargeted clip in a scene with a payload, corrected by joint residuals.
 
-Gymnasium contract (registered as ``ergorl/Correction-v0``):
+:class:`CorrectionBatch` runs the episodes of ``n`` slots in lockstep: one executor per slot (the
+physics is a Python loop over them), while the observation, the reward terms and the risk term
+are computed for all slots at once (numpy over the slots; the risk student in one forward call).
+:class:`CorrectionEnv` is the gymnasium env of one slot (``ergorl/Correction-v0``);
+:class:`~ergorl.rl.vec_env.CorrectionVecEnv` is the SB3 vector env of ``n`` slots. Both are the
+same code, so a policy sees the same observations and rewards in either.
+
+Episodes (gymnasium contract):
 
 * ``reset(seed=..., options=...)``: reference-state initialisation at the episode's start frame.
   ``options`` may fix ``clip_id``, ``scene_index`` (the RTO baseline's scene of that index: same
@@ -8,21 +15,18 @@ Gymnasium contract (registered as ``ergorl/Correction-v0``):
   ``np_random`` (clip uniform over the library's split, a sampled scene whose payload is scaled by
   the curriculum, a start frame uniform in ``0..rl.env.max_start_frame``).
 * ``step(u)``: the residual ``a = bound * tanh(u)`` (per joint group bounds, ``u`` clipped to the
-  action Box), optionally low-pass filtered, added to the demonstration's target for the next
-  frame; the executor clips the target to the joint range and runs one 30 Hz control step.
-  ``terminated`` on a safety termination (``info["termination"]`` its reason code, reward
-  including ``-P_term``), ``truncated`` at the clip's end (never both).
-* ``info``: ``reward_terms`` (each R_k, plus diagnostics), ``reward_weights`` (w_k now),
-  ``termination``, ``l5s1_compression_n``, ``residual_abs_mean_rad``, ``cursor`` (the reference
-  frame reached) and ``risk_frame`` (the frame record the risk tracker pushes); at reset,
-  ``risk_context`` and ``risk_preroll`` for the risk tracker and the episode's identity.
+  action Box), optionally low-pass filtered (``rl.env.residual_filter``), added to the
+  demonstration's target for the next frame; the executor clips the target to the joint range and
+  runs one 30 Hz control step. ``terminated`` on a safety termination (``info["termination"]``
+  its reason code; the reward includes ``-P_term``), ``truncated`` at the clip's end (never both).
+* ``info`` of a step: ``reward_terms`` (each R_k, and diagnostics), ``termination``,
+  ``l5s1_compression_n``, ``residual_abs_mean_rad``, ``cursor`` (the reference frame reached),
+  ``mu_hat``/``rho_hat`` when the risk student runs; at an episode's end ``episode_summary``.
+  ``info`` of a reset: the episode's identity, ``risk_context`` and ``risk_preroll``.
 
-u = 0 gives exactly the RTO baseline's episode (same targets, same scene, same executor).
-The risk term needs the student on the window that ends at the new state: batched across a
-vector env by :class:`~ergorl.rl.risk_shaping.RiskShaping`; a single env can run it itself
-(``inline_risk=True``). Observations: :mod:`ergorl.rl.observation`; reward:
-:mod:`ergorl.rl.reward`; curriculum: :mod:`ergorl.rl.curriculum` (pushed with
-:meth:`CorrectionEnv.set_timestep`).
+u = 0 gives exactly the RTO baseline's episode (same targets, same scene, same executor). The
+curriculum is pushed with ``set_timestep`` (:mod:`ergorl.rl.curriculum`); observation blocks:
+:mod:`ergorl.rl.observation`; reward terms: :mod:`ergorl.rl.reward` and :mod:`ergorl.rl.risk_shaping`.
 """
 
 from __future__ import annotations
@@ -39,184 +43,220 @@ from ergorl.risk.posture import BODIES, FRAMES
 from ergorl.risk.tracker import preroll_frames
 from ergorl.rl.curriculum import check_terminal_penalty, curriculum_at
 from ergorl.rl.library import ClipLibrary, EpisodeSpec
-from ergorl.rl.observation import (
-    ObservationStats, ReferenceTrack, history_indices, observation_layout, raw_observation,
-)
-from ergorl.rl.reward import EpisodeTargets, StepReward, weighted_sum
+from ergorl.rl.observation import ObservationStats, ReferenceTracks, observation_layout, raw_observation
+from ergorl.rl.reward import StepRewards, weighted_sum
 from ergorl.rl.risk_shaping import RiskScorer, risk_term
 from ergorl.rl.settings import Curriculum, EnvSettings, Method, RewardSettings
-from ergorl.rl.state import COMPACT_FRAME_SIZE, compact_frame
+from ergorl.rl.state import COMPACT_FRAME_SIZE, compact_frame, root_state
 from ergorl.sim.contacts import reference_static_support
 from ergorl.sim.executor import Executor
 from ergorl.sim.frames import FrameTable
 from ergorl.sim.safety import SafetyLimits
-from ergorl.sim.tables import HINGE_QPOS, HINGE_QVEL
+from ergorl.sim.tables import HINGE_QPOS, JOINT_NAMES
 
 NON_RISK_TERMS = ("task", "smooth", "energy", "physics")
+RESET_OPTIONS = ("clip_id", "scene_index", "start_frame")
+N_ACTUATORS = len(JOINT_NAMES)
 
 
-class CorrectionEnv(gym.Env):
-    """Residual correction of demonstrations (see the module docstring)."""
+class CorrectionBatch:
+    """``n`` episode slots stepped in lockstep (see the module docstring)."""
 
-    metadata = {"render_modes": []}
+    render_mode = None
 
     def __init__(self, library: ClipLibrary, stats: ObservationStats, settings: EnvSettings, reward: RewardSettings,
-                 curriculum: Curriculum, method: Method, limits: SafetyLimits = SafetyLimits(),
-                 risk_spec: FeatureSpec | None = None, student: str | Path | None = None,
-                 inline_risk: bool = False) -> None:
-        super().__init__()
+                 curriculum: Curriculum, method: Method, n: int, limits: SafetyLimits = SafetyLimits(),
+                 scorer: RiskScorer | None = None) -> None:
         check_terminal_penalty(curriculum, reward.terminal_penalty, method.alpha_tail if method.risk else 0.0)
-        self.library = library
-        self.settings = settings
-        self.reward_settings = reward
-        self.curriculum = curriculum
-        self.method = method
-        self.limits = limits
+        if scorer is not None and scorer.n_envs != n:
+            raise ValueError(f"the risk scorer tracks {scorer.n_envs} envs, the batch has {n}")
+        self.library, self.settings, self.reward_settings = library, settings, reward
+        self.curriculum, self.method, self.limits, self.n = curriculum, method, limits, n
+        self.scorer = scorer
         self.layout = observation_layout(settings, method.subject)
         self.stats = stats.select(self.layout)
         self._mean, self._inv_std = self.stats.mean, 1.0 / self.stats.std
         self.bounds = settings.bounds()
         self.dt = CONTROL_DT_S
-        clip = settings.action_clip
-        self.action_space = gym.spaces.Box(-clip, clip, shape=(len(self.bounds),), dtype=np.float32)
-        dim = len(self._mean)
-        self.observation_space = gym.spaces.Box(-settings.obs_clip, settings.obs_clip, shape=(dim,), dtype=np.float32)
-        self.risk_spec = risk_spec
-        self._scorer = None
-        if inline_risk:
-            if risk_spec is None or student is None:
-                raise ValueError("inline_risk needs risk_spec and student")
-            self._scorer = RiskScorer(student, risk_spec, 1)
-        self._window = settings.history_frames
-        self._frame = FrameTable.allocate(1, BODIES, FRAMES)  # this step's frame record (info["risk_frame"])
-        self._history = np.zeros((2 * self._window, COMPACT_FRAME_SIZE))
+        self.h = h = settings.history_frames
+        frames = library.max_frames
+        self.tracks = ReferenceTracks(n, frames, settings, self.dt, method.subject)
+        self.rewards = StepRewards(reward, n, frames, N_ACTUATORS, self.dt)
+        self.executors: list[Executor | None] = [None] * n
+        self.episodes: list[EpisodeSpec | None] = [None] * n
+        self.frames = FrameTable.allocate(n, BODIES, FRAMES)  # row i: slot i's last frame record
+        self._targets = np.zeros((n, frames, N_ACTUATORS))
+        self._static = np.zeros((n, frames), dtype=bool)
+        self._history = np.zeros((n, 2 * h, COMPACT_FRAME_SIZE))  # doubled ring, one head for all slots
         self._head = 0
+        self._residual = np.zeros((n, N_ACTUATORS))
+        self._cursor = np.zeros(n, dtype=int)
+        self._steps = np.zeros(n, dtype=int)
+        self._episode_steps = np.ones(n, dtype=int)
+        self._qpos = np.zeros((n, 7 + N_ACTUATORS))
+        self._qvel = np.zeros((n, 6 + N_ACTUATORS))
+        self._force = np.zeros((n, N_ACTUATORS))
+        self._slots = np.arange(n)
         self.set_timestep(0)
-        self.executor: Executor | None = None
-        self.episode: EpisodeSpec | None = None
 
     # --------------------------------------------------------------------------- curriculum
 
     def set_timestep(self, timestep: int) -> None:
-        """The curriculum's weights and payload scale at global ``timestep`` (a training loop calls it
-        at every rollout start, through ``env_method``)."""
+        """The curriculum's weights and payload scale at global ``timestep``."""
         self.schedule = curriculum_at(self.curriculum, timestep)
-        self._weights = dict(self.schedule.weights)
+        self.weights = dict(self.schedule.weights)
         if not self.method.risk:
-            self._weights["risk"] = 0.0
+            self.weights["risk"] = 0.0
 
-    # --------------------------------------------------------------------------- gymnasium API
+    # --------------------------------------------------------------------------- episodes
 
-    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
-        super().reset(seed=seed)
+    def reset_slot(self, i: int, rng: np.random.Generator, options: dict[str, Any] | None = None) -> dict[str, Any]:
+        """Start a new episode in slot ``i`` (options as in the module docstring); returns its
+        reset info. Call :meth:`observe` for the observation."""
         options = dict(options or {})
-        unknown = sorted(set(options) - {"clip_id", "scene_index", "start_frame"})
+        unknown = sorted(set(options) - set(RESET_OPTIONS))
         if unknown:
-            raise ValueError(f"unknown reset options {unknown}; known: clip_id, scene_index, start_frame")
-        episode = self.library.episode(self.np_random, clip_id=options.get("clip_id"),
-                                       scene_index=options.get("scene_index"), start_frame=options.get("start_frame"),
+            raise ValueError(f"unknown reset options {unknown}; known: {', '.join(RESET_OPTIONS)}")
+        episode = self.library.episode(rng, clip_id=options.get("clip_id"), scene_index=options.get("scene_index"),
+                                       start_frame=options.get("start_frame"),
                                        max_start_frame=self.settings.max_start_frame,
                                        payload_scale=self.schedule.payload_scale)
-        self.episode = episode
         ref = episode.reference
         qpos, qvel = np.asarray(ref["qpos"], dtype=float), np.asarray(ref["qvel"], dtype=float)
-        self.executor = executor = Executor(self.library.humanoid(episode.subject_id), scene=episode.scene,
-                                            limits=self.limits, record=False)
-        s = episode.start
+        executor = Executor(self.library.humanoid(episode.subject_id), scene=episode.scene, limits=self.limits,
+                            record=False)
+        s, n = episode.start, episode.frames
         executor.reset(qpos[s], qvel[s])
-        self._targets = qpos[:, HINGE_QPOS]
-        self._static = reference_static_support(executor.model, ref)
-        self._torque_limits = executor.model.actuator_forcerange[:, 1].copy()
-        pre_roll = FrameTable.allocate(self._window, BODIES, FRAMES, executor.model.nu)
-        executor.reference_frames(ref, preroll_frames(s, self._window), pre_roll)
+        self.executors[i], self.episodes[i] = executor, episode
+        self._targets[i, :n] = qpos[:, HINGE_QPOS]
+        self._static[i, :n] = reference_static_support(executor.model, ref)
+        pre_roll = FrameTable.allocate(self.h, BODIES, FRAMES, executor.model.nu)
+        executor.reference_frames(ref, preroll_frames(s, self.h), pre_roll)
         subject = self.library.subjects[episode.subject_id]
-        self._track = ReferenceTrack.of(episode, self.settings, self.dt, subject if self.method.subject else None)
-        self._reward = StepReward(self.reward_settings, self._torque_limits, self.dt)
-        self._reward.reset(EpisodeTargets.of(episode), pre_roll.rows(slice(self._window - 1, self._window)),
-                           qvel[s, HINGE_QVEL])
-        history = self._track.compact[history_indices(np.array([s]), self._window)[0]]
-        self._history[: self._window] = history
-        self._history[self._window:] = history
-        self._head = 0
-        self._residual = np.zeros(len(self.bounds))
-        self._cursor = s
-        self._steps = 0
-        self._done = False
+        self.tracks.set(i, episode, subject if self.method.subject else None)
+        self.rewards.reset(i, episode, executor.model.actuator_forcerange[:, 1], pre_roll.rows(slice(self.h - 1, self.h)))
+        positions = (self._head + np.arange(self.h)) % self.h  # oldest at the common head
+        history = self.tracks.history(i, s)
+        self._history[i, positions] = history
+        self._history[i, positions + self.h] = history
+        self._residual[i] = 0.0
+        self._cursor[i], self._steps[i], self._episode_steps[i] = s, 0, episode.steps
+        self._qpos[i], self._qvel[i] = executor.data.qpos, executor.data.qvel
         context = EpisodeContext(float(episode.scene.payload_kg), episode.scene.kind, subject)
-        if self._scorer is not None:
-            self._scorer.reset(0, context, pre_roll)
-        info = {"clip_id": episode.clip_id, "subject_id": episode.subject_id, "category": episode.category,
+        if self.scorer is not None:
+            self.scorer.reset(i, context, pre_roll)
+        return {"clip_id": episode.clip_id, "subject_id": episode.subject_id, "category": episode.category,
                 "scene_index": episode.scene_index, "start_frame": s, "payload_kg": float(episode.scene.payload_kg),
                 "scene": episode.scene.record(), "risk_context": context, "risk_preroll": pre_roll}
-        return self._observe(), info
 
-    def step(self, action: np.ndarray):
-        if self.executor is None or self._done:
-            raise RuntimeError("call reset() before step() (and after an episode ended)")
-        u = np.clip(np.asarray(action, dtype=float), self.action_space.low, self.action_space.high)
+    def step(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[dict[str, Any]]]:
+        """One control step of every slot: (rewards, terminated, truncated, infos); then
+        :meth:`observe` (after resetting the slots that ended, if wanted)."""
+        if any(e is None for e in self.executors):
+            raise RuntimeError("every slot needs a reset before the first step")
+        u = np.clip(np.asarray(actions, dtype=float).reshape(self.n, N_ACTUATORS), -self.settings.action_clip,
+                    self.settings.action_clip)
         new = self.bounds * np.tanh(u)
         f = self.settings.residual_filter
         applied = f * self._residual + (1.0 - f) * new if f else new
-        n = self.episode.frames
-        target_frame = min(self._cursor + 1, n - 1)
-        executor = self.executor
-        outcome = executor.step(self._targets[target_frame] + applied, bool(self._static[target_frame]))
-        executor.read_frame(self._frame, 0)
-        terms = self._reward.terms(self._frame, target_frame, applied - self._residual, executor.data.actuator_force)
+        n_frames = self.tracks.frames
+        target_frames = np.minimum(self._cursor + 1, n_frames - 1)
+        targets = self._targets[self._slots, target_frames] + applied
+        static = self._static[self._slots, target_frames]
+        outcomes = []
+        for i, executor in enumerate(self.executors):
+            outcomes.append(executor.step(targets[i], bool(static[i])))
+            executor.read_frame(self.frames, i)
+            d = executor.data
+            self._qpos[i], self._qvel[i], self._force[i] = d.qpos, d.qvel, d.actuator_force
+        terms = self.rewards.terms(self.frames, target_frames, applied - self._residual, self._force)
         self._residual = applied
-        self._cursor = target_frame
+        self._cursor = target_frames
         self._steps += 1
+        terminated = np.array([o.done for o in outcomes])
+        truncated = ~terminated & (self._steps >= self._episode_steps)
+        rewards = weighted_sum(terms, self.weights, NON_RISK_TERMS)
+        if self.scorer is not None:
+            mu, rho = self.scorer.score(self.frames)
+            terms["risk"] = risk_term(mu, rho, self.method.alpha_tail)
+            rewards = rewards + self.weights["risk"] * terms["risk"]
+        rewards = rewards - self.reward_settings.terminal_penalty * terminated
         self._push_history()
-        terminated = outcome.done
-        truncated = not terminated and self._steps >= self.episode.steps
-        self._done = terminated or truncated
-        reward = weighted_sum(terms, self._weights, NON_RISK_TERMS)
-        info: dict[str, Any] = {"termination": outcome.termination, "l5s1_compression_n": outcome.l5s1_compression_n,
-                                "residual_abs_mean_rad": float(np.mean(np.abs(applied))), "cursor": target_frame,
-                                "reward_terms": terms, "reward_weights": self._weights, "risk_frame": self._frame}
-        if self._scorer is not None:
-            mu, rho = self._scorer.score(self._frame)
-            value = float(risk_term(mu, rho, self.method.alpha_tail)[0])
-            terms["risk"] = value
-            info["mu_hat"], info["rho_hat"] = float(mu[0]), float(rho[0])
-            reward += self._weights["risk"] * value
-        if terminated:
-            reward -= self.reward_settings.terminal_penalty
-        if self._done:
-            info["episode_summary"] = {"success": not terminated, "steps": self._steps,
-                                       "termination": outcome.termination, "clip_id": self.episode.clip_id}
-        return self._observe(), float(reward), terminated, truncated, info
+        infos = []
+        for i, outcome in enumerate(outcomes):
+            info = {"termination": outcome.termination, "l5s1_compression_n": outcome.l5s1_compression_n,
+                    "residual_abs_mean_rad": float(np.abs(applied[i]).mean()), "cursor": int(target_frames[i]),
+                    "reward_terms": {k: float(v[i]) for k, v in terms.items()}}
+            if self.scorer is not None:
+                info["mu_hat"], info["rho_hat"] = float(mu[i]), float(rho[i])
+            if terminated[i] or truncated[i]:
+                info["episode_summary"] = {"success": not terminated[i], "steps": int(self._steps[i]),
+                                           "termination": outcome.termination, "clip_id": self.episodes[i].clip_id}
+            infos.append(info)
+        return rewards, terminated, truncated, infos
 
-    # --------------------------------------------------------------------------- internals
-
-    def _push_history(self) -> None:
-        d = self.executor.data
-        row = compact_frame(d.qpos, d.qvel, self.dt)
-        h = self._window
-        self._history[self._head] = row
-        self._history[self._head + h] = row
-        self._head = (self._head + 1) % h
-
-    def _observe(self) -> np.ndarray:
-        d = self.executor.data
-        history = self._window_view()
-        raw = raw_observation(self._track, self.settings, np.array([self._cursor]), d.qpos[None], d.qvel[None],
-                              history[None], (self._residual / self.bounds)[None], self.dt)[0]
+    def observe(self) -> np.ndarray:
+        """The normalised observations (n, dim) of every slot's current state."""
+        root = root_state(self._qpos, self._qvel)
+        window = self._history[:, self._head:self._head + self.h]
+        raw = raw_observation(self.tracks, self._slots, self._cursor, self._qpos, self._qvel, window,
+                              self._residual / self.bounds, root)
         obs = (raw - self._mean) * self._inv_std
         np.nan_to_num(obs, copy=False, nan=0.0, posinf=0.0, neginf=0.0)
         np.clip(obs, -self.settings.obs_clip, self.settings.obs_clip, out=obs)
         return obs.astype(np.float32)
 
-    def _window_view(self) -> np.ndarray:
-        """The last H history rows, oldest first (the doubled ring: one contiguous slice)."""
-        return self._history[self._head: self._head + self._window]
-
-    @property
-    def reference_frame(self) -> int:
-        """The reference frame the current state is at."""
-        return self._cursor
+    def _push_history(self) -> None:
+        rows = compact_frame(self._qpos, self._qvel, self.dt)
+        self._history[:, self._head] = rows
+        self._history[:, self._head + self.h] = rows
+        self._head = (self._head + 1) % self.h
 
     @property
     def residual(self) -> np.ndarray:
-        """The residual applied in the last step (rad)."""
+        """The residual applied in the last step, (n, 28) rad."""
         return self._residual.copy()
+
+
+class CorrectionEnv(gym.Env):
+    """One slot of :class:`CorrectionBatch` as a gymnasium env (see the module docstring);
+    ``student`` + ``risk_spec``: the risk term runs in the env (else R_risk is left out)."""
+
+    metadata = {"render_modes": []}
+
+    def __init__(self, library: ClipLibrary, stats: ObservationStats, settings: EnvSettings, reward: RewardSettings,
+                 curriculum: Curriculum, method: Method, limits: SafetyLimits = SafetyLimits(),
+                 risk_spec: FeatureSpec | None = None, student: str | Path | None = None) -> None:
+        super().__init__()
+        scorer = RiskScorer(student, risk_spec, 1) if student is not None and risk_spec is not None else None
+        self.batch = CorrectionBatch(library, stats, settings, reward, curriculum, method, 1, limits, scorer)
+        clip = settings.action_clip
+        self.action_space = gym.spaces.Box(-clip, clip, shape=(N_ACTUATORS,), dtype=np.float32)
+        dim = len(self.batch.stats.mean)
+        self.observation_space = gym.spaces.Box(-settings.obs_clip, settings.obs_clip, shape=(dim,), dtype=np.float32)
+        self._done = True
+
+    def set_timestep(self, timestep: int) -> None:
+        """The curriculum at global ``timestep`` (a training loop calls it at every rollout start)."""
+        self.batch.set_timestep(timestep)
+
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+        super().reset(seed=seed)
+        info = self.batch.reset_slot(0, self.np_random, options)
+        self._done = False
+        return self.batch.observe()[0], info
+
+    def step(self, action: np.ndarray):
+        if self._done:
+            raise RuntimeError("call reset() before step() (and after an episode ended)")
+        rewards, terminated, truncated, infos = self.batch.step(np.asarray(action)[None])
+        self._done = bool(terminated[0] or truncated[0])
+        return self.batch.observe()[0], float(rewards[0]), bool(terminated[0]), bool(truncated[0]), infos[0]
+
+    @property
+    def episode(self) -> EpisodeSpec | None:
+        return self.batch.episodes[0]
+
+    @property
+    def executor(self) -> Executor | None:
+        return self.batch.executors[0]

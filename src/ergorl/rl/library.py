@@ -89,9 +89,17 @@ class ClipLibrary:
         self.scene_settings = scene_settings
         self.seed = seed
         self._references: dict[str, dict[str, np.ndarray]] = {}
+        self._max_frames: int | None = None
 
     def __len__(self) -> int:
         return len(self.clip_ids)
+
+    @property
+    def max_frames(self) -> int:
+        """The longest clip's frame count (reads every reference once)."""
+        if self._max_frames is None:
+            self._max_frames = max(len(self.reference(c)["qpos"]) for c in self.clip_ids)
+        return self._max_frames
 
     def humanoid(self, subject_id: str) -> Path:
         """The subject's humanoid MJCF."""

@@ -45,6 +45,7 @@ blocks that differ.
 from __future__ import annotations
 
 import json
+import logging
 from collections.abc import Mapping, Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -54,9 +55,10 @@ import numpy as np
 
 from ergorl.errors import DataFormatError
 from ergorl.rl.library import CATEGORY_SCENES, ClipLibrary, EpisodeSpec
-from ergorl.rl.settings import EnvSettings
+from ergorl.rates import CONTROL_DT_S
+from ergorl.rl.settings import EnvArtifacts, EnvConfig, EnvSettings, make_library
 from ergorl.rl.state import (
-    COMPACT_FRAME_SIZE, FULL_FRAME_SIZE, compact_frame, full_frame, quat_to_matrix, root_state, six_d,
+    COMPACT_FRAME_SIZE, FULL_FRAME_SIZE, RootState, compact_frame, full_frame, quat_to_matrix, root_state, six_d,
     to_heading_frame,
 )
 from ergorl.risk.features import SUBJECT_FIELDS, subject_vector
@@ -107,70 +109,99 @@ def layout_slices(layout: Sequence[ObsBlock]) -> dict[str, slice]:
     return out
 
 
-@dataclass(frozen=True)
-class ReferenceTrack:
-    """Per-episode reference quantities, computed once at reset for every frame of the clip."""
+class ReferenceTracks:
+    """Per-episode reference quantities of ``envs`` slots, each clip's frames computed once at its
+    reset (arrays with leading (slot, frame) axes; clips shorter than ``max_frames`` leave the
+    tail unused)."""
 
-    hinges: np.ndarray  # (n, 28)
-    hinge_velocities_dt: np.ndarray  # (n, 28) x dt
-    root_position: np.ndarray  # (n, 3)
-    root_orientation: np.ndarray  # (n, 3, 3)
-    compact: np.ndarray  # (n, 41) history blocks of the reference frames
-    phase_one_hot: np.ndarray  # (n, K)
-    goal_position: np.ndarray  # (3,) world
-    goal_orientation: np.ndarray  # (3, 3) world
-    goal_frame: int
-    payload_kg: float
-    scene_one_hot: np.ndarray  # (3,)
-    subject: np.ndarray | None  # (8,)
-
-    @property
-    def frames(self) -> int:
-        return len(self.hinges)
+    def __init__(self, envs: int, max_frames: int, settings: EnvSettings, dt: float, subject: bool) -> None:
+        k, nh = settings.phase_tokens, N_HINGES
+        self.settings, self.dt = settings, dt
+        self.frames = np.ones(envs, dtype=int)
+        self.hinges = np.zeros((envs, max_frames, nh))
+        self.hinge_velocities_dt = np.zeros((envs, max_frames, nh))
+        self.root_position = np.zeros((envs, max_frames, 3))
+        self.root_orientation = np.tile(np.eye(3), (envs, max_frames, 1, 1))
+        self.compact = np.zeros((envs, max_frames, COMPACT_FRAME_SIZE))
+        self.phase_one_hot = np.zeros((envs, max_frames, k))
+        self.goal_position = np.zeros((envs, 3))
+        self.goal_orientation = np.tile(np.eye(3), (envs, 1, 1))
+        self.goal_frame = np.zeros(envs, dtype=int)
+        self.payload_kg = np.zeros(envs)
+        self.scene_one_hot = np.zeros((envs, len(CATEGORY_SCENES)))
+        self.subject = np.zeros((envs, len(SUBJECT_FIELDS) + 1)) if subject else None
+        self._offsets = np.asarray(settings.snippet_offsets)
 
     @classmethod
-    def of(cls, episode: EpisodeSpec, settings: EnvSettings, dt: float,
-           subject: Mapping[str, Any] | None) -> "ReferenceTrack":
+    def single(cls, episode: EpisodeSpec, settings: EnvSettings, dt: float,
+               subject: Mapping[str, Any] | None) -> "ReferenceTracks":
+        """The tracks of one episode (one slot, its clip's length)."""
+        tracks = cls(1, episode.frames, settings, dt, subject is not None)
+        tracks.set(0, episode, subject)
+        return tracks
+
+    def set(self, slot: int, episode: EpisodeSpec, subject: Mapping[str, Any] | None) -> None:
+        """Fill ``slot`` with an episode (``subject``: its descriptors, when observed)."""
         ref = episode.reference
         qpos, qvel = np.asarray(ref["qpos"], dtype=float), np.asarray(ref["qvel"], dtype=float)
+        n = len(qpos)
+        if n > self.hinges.shape[1]:
+            raise ValueError(f"clip {episode.clip_id!r} has {n} frames, more than the {self.hinges.shape[1]} allocated")
         orientation = quat_to_matrix(qpos[:, ROOT_QUAT])
-        phases = np.minimum(np.asarray(ref["phase_index"], dtype=int), settings.phase_tokens - 1)
+        phases = np.minimum(np.asarray(ref["phase_index"], dtype=int), self.settings.phase_tokens - 1)
         g = episode.goal_frame
         goal = episode.scene.goal
-        goal_position = qpos[g, ROOT_POS].copy() if goal is None else np.asarray(goal, dtype=float)
-        return cls(qpos[:, HINGE_QPOS], qvel[:, HINGE_QVEL] * dt, qpos[:, ROOT_POS], orientation,
-                   compact_frame(qpos, qvel, dt), np.eye(settings.phase_tokens)[phases], goal_position,
-                   orientation[g], g, float(episode.scene.payload_kg),
-                   np.array([float(episode.scene.kind == k) for k in CATEGORY_SCENES]),
-                   None if subject is None else subject_vector(subject))
+        self.frames[slot] = n
+        self.hinges[slot, :n] = qpos[:, HINGE_QPOS]
+        self.hinge_velocities_dt[slot, :n] = qvel[:, HINGE_QVEL] * self.dt
+        self.root_position[slot, :n] = qpos[:, ROOT_POS]
+        self.root_orientation[slot, :n] = orientation
+        self.compact[slot, :n] = compact_frame(qpos, qvel, self.dt)
+        self.phase_one_hot[slot, :n] = np.eye(self.settings.phase_tokens)[phases]
+        self.goal_position[slot] = qpos[g, ROOT_POS] if goal is None else np.asarray(goal, dtype=float)
+        self.goal_orientation[slot] = orientation[g]
+        self.goal_frame[slot] = g
+        self.payload_kg[slot] = float(episode.scene.payload_kg)
+        self.scene_one_hot[slot] = [float(episode.scene.kind == k) for k in CATEGORY_SCENES]
+        if self.subject is not None:
+            if subject is None:
+                raise ValueError("these tracks observe the subject: give its descriptors")
+            self.subject[slot] = subject_vector(subject)
+
+    def history(self, slot: int, cursor: int) -> np.ndarray:
+        """The reference history (H, 41) of a state at frame ``cursor`` of ``slot`` (the pre-roll)."""
+        return self.compact[slot, history_indices(np.array([cursor]), self.settings.history_frames)[0]]
 
 
-def raw_observation(track: ReferenceTrack, settings: EnvSettings, cursor: np.ndarray, qpos: np.ndarray,
-                    qvel: np.ndarray, history: np.ndarray, residual: np.ndarray, dt: float) -> np.ndarray:
-    """Raw observations (B, dim) of B states of one episode: ``cursor`` (B,) the reference frame
-    each state is at, ``qpos`` (B, nq), ``qvel`` (B, nv), ``history`` (B, H, 41) (oldest first,
-    the state's own block last), ``residual`` (B, 28) the previous applied residual / bound."""
-    n = track.frames
-    cursor = np.asarray(cursor, dtype=int)
-    root = root_state(qpos, qvel)
+def raw_observation(tracks: ReferenceTracks, slots: np.ndarray, cursor: np.ndarray, qpos: np.ndarray,
+                    qvel: np.ndarray, history: np.ndarray, residual: np.ndarray,
+                    root: RootState | None = None) -> np.ndarray:
+    """Raw observations (B, dim) of B states: state ``b`` in episode slot ``slots[b]`` at reference
+    frame ``cursor[b]``, ``qpos`` (B, nq), ``qvel`` (B, nv), ``history`` (B, H, 41) (oldest first,
+    the state's own block last), ``residual`` (B, 28) the previous applied residual / bound;
+    ``root``: :func:`~ergorl.rl.state.root_state` of the states, if at hand."""
+    dt = tracks.dt
+    slots, cursor = np.asarray(slots, dtype=int), np.asarray(cursor, dtype=int)
+    b = len(cursor)
+    n = tracks.frames[slots]
+    root = root_state(qpos, qvel) if root is None else root
     heading_t = np.swapaxes(root.heading, -1, -2)
     hinges = qpos[:, HINGE_QPOS]
     current = full_frame(qpos, qvel, dt, root)
-    goal_rotation = heading_t @ track.goal_orientation
-    goal = np.concatenate([to_heading_frame(root, track.goal_position - root.position), six_d(goal_rotation),
-                           ((track.goal_frame - cursor) / n)[:, None]], axis=1)
-    ahead = np.minimum(cursor[:, None] + np.asarray(settings.snippet_offsets)[None], n - 1)  # (B, O)
-    deltas = track.hinges[ahead] - hinges[:, None]
-    positions = np.einsum("bji,boj->boi", root.heading, track.root_position[ahead] - root.position[:, None])
-    rotations = six_d(np.swapaxes(root.orientation, -1, -2)[:, None] @ track.root_orientation[ahead])
-    snippet = np.concatenate([np.concatenate([deltas, positions, rotations], axis=2).reshape(len(cursor), -1),
-                              track.hinge_velocities_dt[np.minimum(cursor + 1, n - 1)]], axis=1)
-    b = len(cursor)
-    blocks = [history.reshape(b, -1), current, goal, track.phase_one_hot[cursor], snippet,
-              np.full((b, 1), track.payload_kg), np.broadcast_to(track.scene_one_hot, (b, 3)),
-              ((n - cursor) / n)[:, None], residual]
-    if track.subject is not None:
-        blocks.append(np.broadcast_to(track.subject, (b, len(track.subject))))
+    goal = np.concatenate([to_heading_frame(root, tracks.goal_position[slots] - root.position),
+                           six_d(heading_t @ tracks.goal_orientation[slots]),
+                           ((tracks.goal_frame[slots] - cursor) / n)[:, None]], axis=1)
+    ahead = np.minimum(cursor[:, None] + tracks._offsets[None], (n - 1)[:, None])  # (B, O)
+    rows = slots[:, None]
+    deltas = tracks.hinges[rows, ahead] - hinges[:, None]
+    positions = np.einsum("bji,boj->boi", root.heading, tracks.root_position[rows, ahead] - root.position[:, None])
+    rotations = six_d(np.swapaxes(root.orientation, -1, -2)[:, None] @ tracks.root_orientation[rows, ahead])
+    snippet = np.concatenate([np.concatenate([deltas, positions, rotations], axis=2).reshape(b, -1),
+                              tracks.hinge_velocities_dt[slots, np.minimum(cursor + 1, n - 1)]], axis=1)
+    blocks = [history.reshape(b, -1), current, goal, tracks.phase_one_hot[slots, cursor], snippet,
+              tracks.payload_kg[slots][:, None], tracks.scene_one_hot[slots], ((n - cursor) / n)[:, None], residual]
+    if tracks.subject is not None:
+        blocks.append(tracks.subject[slots])
     return np.concatenate(blocks, axis=1)
 
 
@@ -180,13 +211,14 @@ def history_indices(cursor: np.ndarray, history_frames: int) -> np.ndarray:
     return np.maximum(np.asarray(cursor)[:, None] + np.arange(-history_frames + 1, 1)[None], 0)
 
 
-def reference_observations(track: ReferenceTrack, settings: EnvSettings, reference: Mapping[str, np.ndarray],
-                           dt: float) -> np.ndarray:
-    """Raw observations of every frame of a reference as if the body followed it exactly."""
+def reference_observations(tracks: ReferenceTracks, reference: Mapping[str, np.ndarray]) -> np.ndarray:
+    """Raw observations of every frame of a one-episode ``tracks``' reference as if the body
+    followed it exactly."""
     qpos, qvel = np.asarray(reference["qpos"], dtype=float), np.asarray(reference["qvel"], dtype=float)
     cursor = np.arange(len(qpos))
-    history = track.compact[history_indices(cursor, settings.history_frames)]
-    return raw_observation(track, settings, cursor, qpos, qvel, history, np.zeros((len(qpos), N_HINGES)), dt)
+    history = tracks.compact[0][history_indices(cursor, tracks.settings.history_frames)]
+    return raw_observation(tracks, np.zeros(len(qpos), dtype=int), cursor, qpos, qvel, history,
+                           np.zeros((len(qpos), N_HINGES)))
 
 
 @dataclass(frozen=True)
@@ -254,6 +286,29 @@ def fit_observation_stats(library: ClipLibrary, settings: EnvSettings, dt: float
     rng = np.random.default_rng(0)  # unused: scene 0 is the RTO scene, seeded by the library
     for clip_id in library.clip_ids:
         episode = library.episode(rng, clip_id=clip_id, scene_index=0, start_frame=0)
-        track = ReferenceTrack.of(episode, settings, dt, library.subjects[episode.subject_id])
-        rows.append(reference_observations(track, settings, episode.reference, dt))
+        tracks = ReferenceTracks.single(episode, settings, dt, library.subjects[episode.subject_id])
+        rows.append(reference_observations(tracks, episode.reference))
     return ObservationStats.fit(layout, np.concatenate(rows), settings.history_frames)
+
+
+def write_observation_stats(config: Mapping[str, Any], artifacts: EnvArtifacts, spec_path: str | Path) -> ObservationStats:
+    """Rule ``observation_stats``: the normalisation statistics of the training references
+    (``artifacts.observation_stats``) and ``spec_path``, a JSON of each method's observation
+    blocks, the action bounds and the reward terms, for readers of the trained policies."""
+    cfg = EnvConfig.of(config)
+    library = make_library(cfg, artifacts)
+    stats = fit_observation_stats(library, cfg.env, CONTROL_DT_S)
+    Path(artifacts.observation_stats).parent.mkdir(parents=True, exist_ok=True)
+    stats.save(artifacts.observation_stats)
+    spec = {
+        "observation": {name: {b.name: [s.start, s.stop] for b, s in zip(layout, layout_slices(layout).values())}
+                        for name, layout in ((m.name, observation_layout(cfg.env, m.subject)) for m in cfg.methods.values())},
+        "action": {"space": [-cfg.env.action_clip, cfg.env.action_clip], "residual": "bound * tanh(u)",
+                   "bound_rad": dict(zip(JOINT_NAMES, cfg.env.bounds().tolist()))},
+        "methods": {m.name: {"risk": m.risk, "alpha_tail": m.alpha_tail, "subject": m.subject} for m in cfg.methods.values()},
+        "statistics": {"clips": len(library), "frames": stats.frames},
+    }
+    Path(spec_path).write_text(json.dumps(spec, indent=2))
+    logging.getLogger(__name__).info("observation statistics of %d frames of %d clips -> %s", stats.frames, len(library),
+                                     artifacts.observation_stats)
+    return stats

@@ -25,9 +25,6 @@ termination; never on truncation.
 
 from __future__ import annotations
 
-import math
-from dataclasses import dataclass
-
 import numpy as np
 
 from ergorl.risk.posture import BODIES
@@ -42,108 +39,103 @@ _FOOT_ROWS = np.array([BODIES.index(name) for name in ("right_foot", "left_foot"
 _ROOT_ROW = BODIES.index(ROOT_BODY)
 
 
-def shaped(error: float, scale: float) -> float:
+def shaped(error: np.ndarray, scale: float) -> np.ndarray:
     """``exp(-(error / scale)^2) - 1`` in (-1, 0]."""
-    return math.exp(-(error / scale) ** 2) - 1.0
+    return np.exp(-(np.asarray(error) / scale) ** 2) - 1.0
 
 
-@dataclass(frozen=True)
-class EpisodeTargets:
-    """The reference quantities a step's task term compares with, for every frame of the clip."""
+class StepRewards:
+    """The non-risk terms of ``envs`` episode slots' steps, vectorised over the slots; per slot
+    the reference quantities of its clip (set at its reset) and the previous frame."""
 
-    hinges: np.ndarray  # (n, 28)
-    key_positions: np.ndarray  # (n, 5, 3)
-    root_position: np.ndarray  # (n, 3)
-    goal: np.ndarray | None  # (3,) target-region centre
-    goal_radius_m: float
-    goal_active: np.ndarray  # (n,) bool: the demonstration's hand is inside the region
+    def __init__(self, settings: RewardSettings, envs: int, max_frames: int, n_actuators: int, dt: float) -> None:
+        s = settings
+        self.settings, self.dt = settings, dt
+        self.hinges = np.zeros((envs, max_frames, n_actuators))
+        self.key_positions = np.zeros((envs, max_frames, len(KEY_SITES), 3))
+        self.root_position = np.zeros((envs, max_frames, 3))
+        self.goal = np.zeros((envs, 3))
+        self.goal_radius_m = np.zeros(envs)
+        self.goal_active = np.zeros((envs, max_frames), dtype=bool)  # the demonstration's hand is in the region
+        self.inverse_torque_limits = np.ones((envs, n_actuators))
+        self.previous_feet_xy = np.zeros((envs, 2, 2))
+        self.previous_on_floor = np.zeros((envs, 2), dtype=bool)
+        self.previous_velocities = np.zeros((envs, n_actuators))
+        self._task_weights = np.array([s.task_parts[k] for k in ("pose", "key_bodies", "root", "goal")], dtype=float)
+        self._physics_weights = np.array([s.physics_parts["slip"], s.physics_parts["balance"]], dtype=float)
 
-    @classmethod
-    def of(cls, episode: EpisodeSpec) -> "EpisodeTargets":
+    def reset(self, slot: int, episode: EpisodeSpec, torque_limits: np.ndarray, start: FrameTable) -> None:
+        """Start ``slot``'s episode; ``start`` row 0 is the frame record of its first state (the
+        pre-roll's last frame)."""
         ref = episode.reference
         qpos = np.asarray(ref["qpos"], dtype=float)
         keys = np.asarray(ref["key_positions"], dtype=float)
-        goal = episode.scene.goal
         n = len(qpos)
-        active = np.zeros(n, dtype=bool)
-        radius = float(episode.scene.params.get("goal_radius_m", 0.0))
+        self.hinges[slot, :n] = qpos[:, HINGE_QPOS]
+        self.key_positions[slot, :n] = keys
+        self.root_position[slot, :n] = qpos[:, ROOT_POS]
+        self.goal_active[slot] = False
+        goal = episode.scene.goal
         if goal is not None:
-            hand_rows = [KEY_SITES.index(h) for h in HAND_BODIES]
-            distance = np.linalg.norm(keys[:, hand_rows] - goal, axis=-1).min(axis=1)
-            active = distance <= radius
-            active[episode.goal_frame] = True
-        return cls(qpos[:, HINGE_QPOS], keys, qpos[:, ROOT_POS], None if goal is None else np.asarray(goal, float),
-                   radius, active)
+            radius = float(episode.scene.params["goal_radius_m"])
+            distance = np.linalg.norm(keys[:, [KEY_SITES.index(h) for h in HAND_BODIES]] - goal, axis=-1).min(axis=1)
+            self.goal_active[slot, :n] = distance <= radius
+            self.goal_active[slot, episode.goal_frame] = True
+            self.goal[slot], self.goal_radius_m[slot] = goal, radius
+        self.inverse_torque_limits[slot] = 1.0 / np.asarray(torque_limits, dtype=float)
+        self.previous_feet_xy[slot] = start.xpos[0, _FOOT_ROWS, :2]
+        self.previous_on_floor[slot] = start.feet_on_floor[0]
+        self.previous_velocities[slot] = start.joint_velocities[0]
 
+    def terms(self, frames: FrameTable, target_frames: np.ndarray, residual_change: np.ndarray,
+              actuator_force: np.ndarray) -> dict[str, np.ndarray]:
+        """R_task, R_smooth, R_energy, R_physics (and diagnostics), arrays (envs,), of the step
+        every slot just took: ``frames`` row i is slot i's frame record after it, aiming at its
+        reference frame ``target_frames[i]``."""
+        s = self.settings
+        slots = np.arange(len(target_frames))
+        f = np.asarray(target_frames, dtype=int)
+        xpos = frames.xpos
+        pose_error = _rms(frames.joint_angles - self.hinges[slots, f])
+        key_error = _norms(xpos[:, _KEY_ROWS] - self.key_positions[slots, f]).mean(axis=1)
+        root_error = _norms(xpos[:, _ROOT_ROW] - self.root_position[slots, f])
+        active = self.goal_active[slots, f]
+        outside = np.maximum(0.0, _norms(xpos[:, _HAND_ROWS] - self.goal[:, None]).min(axis=1) - self.goal_radius_m)
+        parts = np.stack([shaped(pose_error, s.joint_pose_rad), shaped(key_error, s.key_body_m),
+                          shaped(root_error, s.root_m), shaped(outside, s.goal_m)], axis=1)
+        weights = np.broadcast_to(self._task_weights, parts.shape) * np.stack(
+            [np.ones_like(active), np.ones_like(active), np.ones_like(active), active], axis=1)
+        task = (parts * weights).sum(axis=1) / np.maximum(weights.sum(axis=1), 1e-12)
 
-class StepReward:
-    """The non-risk terms of one environment's steps (per-episode state: the previous frame)."""
+        velocities = frames.joint_velocities
+        accel = _rms(velocities - self.previous_velocities) / self.dt
+        smooth = 0.5 * (shaped(_rms(residual_change), s.action_rate_rad) + shaped(accel, s.joint_accel_rad_s2))
+        energy = -np.minimum(np.mean((actuator_force * self.inverse_torque_limits) ** 2, axis=1), 1.0)
 
-    def __init__(self, settings: RewardSettings, torque_limits: np.ndarray, dt: float) -> None:
-        self.settings = settings
-        self.inverse_torque_limits = 1.0 / np.asarray(torque_limits, dtype=float)
-        self.dt = dt
-        s = settings
-        self._task_weights = np.array([s.task_parts["pose"], s.task_parts["key_bodies"], s.task_parts["root"],
-                                       s.task_parts["goal"]], dtype=float)
-        self._physics_weights = np.array([s.physics_parts["slip"], s.physics_parts["balance"]], dtype=float)
-        self._targets: EpisodeTargets | None = None
-        self._previous_feet_xy = np.zeros((2, 2))
-        self._previous_on_floor = np.zeros(2, dtype=bool)
-        self._previous_velocities = np.zeros(len(torque_limits))
-
-    def reset(self, targets: EpisodeTargets, frame: FrameTable, joint_velocities: np.ndarray) -> None:
-        """Start an episode at the state whose frame record is row 0 of ``frame`` (the pre-roll's last)."""
-        self._targets = targets
-        self._remember(frame, joint_velocities)
-
-    def _remember(self, frame: FrameTable, joint_velocities: np.ndarray) -> None:
-        self._previous_feet_xy[:] = frame.xpos[0, _FOOT_ROWS, :2]
-        self._previous_on_floor[:] = frame.feet_on_floor[0]
-        self._previous_velocities[:] = joint_velocities
-
-    def terms(self, frame: FrameTable, target_frame: int, residual_change: np.ndarray,
-              actuator_force: np.ndarray) -> dict[str, float]:
-        """R_task, R_smooth, R_energy, R_physics of the step that reached ``frame`` (row 0: the
-        executor's ``read_frame`` after the step) aiming at reference frame ``target_frame``."""
-        s, t = self.settings, self._targets
-        xpos = frame.xpos[0]
-        hinges = frame.joint_angles[0]
-        pose = shaped(math.sqrt(float(np.mean((hinges - t.hinges[target_frame]) ** 2))), s.joint_pose_rad)
-        key_error = float(np.mean(np.linalg.norm(xpos[_KEY_ROWS] - t.key_positions[target_frame], axis=1)))
-        keys = shaped(key_error, s.key_body_m)
-        root = shaped(float(np.linalg.norm(xpos[_ROOT_ROW] - t.root_position[target_frame])), s.root_m)
-        parts = np.array([pose, keys, root, 0.0])
-        weights = self._task_weights
-        if t.goal is not None and t.goal_active[target_frame]:
-            outside = max(0.0, float(np.linalg.norm(xpos[_HAND_ROWS] - t.goal, axis=1).min()) - t.goal_radius_m)
-            parts[3] = shaped(outside, s.goal_m)
-        else:
-            weights = weights * np.array([1.0, 1.0, 1.0, 0.0])
-        task = float(parts @ weights / max(weights.sum(), 1e-12))
-
-        velocities = frame.joint_velocities[0]
-        rate = shaped(math.sqrt(float(np.mean(residual_change ** 2))), s.action_rate_rad)
-        accel = math.sqrt(float(np.mean((velocities - self._previous_velocities) ** 2))) / self.dt
-        smooth = 0.5 * (rate + shaped(accel, s.joint_accel_rad_s2))
-        energy = -float(np.mean((actuator_force * self.inverse_torque_limits) ** 2))
-
-        feet_xy = xpos[_FOOT_ROWS, :2]
-        on_floor = frame.feet_on_floor[0]
-        stance = on_floor & self._previous_on_floor
-        slip_speed = (float(np.mean(np.linalg.norm(feet_xy[stance] - self._previous_feet_xy[stance], axis=1))) / self.dt
-                      if stance.any() else 0.0)
-        margin = float(frame.com_margin_m[0])
-        shortfall = s.com_margin_m - margin if math.isfinite(margin) else 10.0 * s.com_margin_m
-        physics_parts = np.array([shaped(slip_speed, s.foot_slip_m_s), shaped(max(0.0, shortfall), s.com_margin_m)])
+        feet_xy = xpos[:, _FOOT_ROWS, :2]
+        stance = frames.feet_on_floor & self.previous_on_floor
+        moved = _norms(feet_xy - self.previous_feet_xy) * stance
+        slip_speed = moved.sum(axis=1) / np.maximum(stance.sum(axis=1), 1) / self.dt
+        margin = frames.com_margin_m
+        shortfall = np.where(np.isfinite(margin), s.com_margin_m - margin, 10.0 * s.com_margin_m)
         pw = self._physics_weights
-        physics = float(physics_parts @ pw / max(pw.sum(), 1e-12))
-        self._remember(frame, velocities)
-        return {"task": task, "smooth": smooth, "energy": max(energy, -1.0), "physics": physics,
-                "pose_error_rad": math.sqrt(float(np.mean((hinges - t.hinges[target_frame]) ** 2))),
+        physics = (pw[0] * shaped(slip_speed, s.foot_slip_m_s) + pw[1] * shaped(np.maximum(0.0, shortfall), s.com_margin_m)) \
+            / max(pw.sum(), 1e-12)
+        self.previous_feet_xy[:] = feet_xy
+        self.previous_on_floor[:] = frames.feet_on_floor
+        self.previous_velocities[:] = velocities
+        return {"task": task, "smooth": smooth, "energy": energy, "physics": physics, "pose_error_rad": pose_error,
                 "key_body_error_m": key_error, "foot_slip_m_s": slip_speed}
 
 
-def weighted_sum(terms: dict[str, float], weights: dict[str, float], names: tuple[str, ...] = REWARD_TERMS) -> float:
+def _rms(rows: np.ndarray) -> np.ndarray:
+    return np.sqrt(np.einsum("ij,ij->i", rows, rows) / rows.shape[1])
+
+
+def _norms(vectors: np.ndarray) -> np.ndarray:
+    return np.sqrt(np.einsum("...i,...i->...", vectors, vectors))
+
+
+def weighted_sum(terms: dict[str, np.ndarray], weights: dict[str, float], names: tuple[str, ...] = REWARD_TERMS) -> np.ndarray:
     """sum_k w_k R_k over the ``names`` present in ``terms``."""
-    return float(sum(weights[k] * terms[k] for k in names if k in terms))
+    return sum(weights[k] * terms[k] for k in names if k in terms)

@@ -4,8 +4,8 @@
 the student; after a vector step it pushes each environment's new frame, aggregates all windows
 at once and runs the student once (one forward call for all envs). :class:`RiskShaping` is the
 SB3 ``VecEnvWrapper`` that does this for a vector env of :class:`~ergorl.rl.env.CorrectionEnv`:
-it reads each env's frame record from ``info["risk_frame"]`` and, at every (auto-)reset, the
-episode's context and pre-roll from the reset infos, and adds ``w_risk(t) * R_risk`` to the
+it reads each env's frame record (``CorrectionEnv.risk_frame``, through ``get_attr``: cheap in a
+DummyVecEnv) and, at every (auto-)reset, the episode's context and pre-roll from the reset infos, and adds ``w_risk(t) * R_risk`` to the
 rewards. At an episode end the step's frame is the terminal state's (the window of
 ``terminal_observation``), scored before the next episode's pre-roll replaces it.
 
@@ -21,14 +21,10 @@ from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
-from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper
 
 from ergorl.risk.features import EpisodeContext, FeatureSpec
 from ergorl.risk.models import RiskStudent, load_student
-from ergorl.risk.posture import BODIES, FRAMES
 from ergorl.risk.tracker import RiskWindowTracker
-from ergorl.rl.curriculum import curriculum_at
-from ergorl.rl.settings import Curriculum, Method
 from ergorl.sim.frames import FrameTable
 
 
@@ -62,49 +58,6 @@ def risk_term(mu: np.ndarray, rho: np.ndarray, alpha_tail: float) -> np.ndarray:
     """R_risk = -(mu + alpha_tail rho), the worst value -(1 + alpha_tail) where unknown (NaN)."""
     value = -(mu + alpha_tail * rho)
     return np.where(np.isfinite(value), value, -(1.0 + alpha_tail))
-
-
-class RiskShaping(VecEnvWrapper):
-    """Adds ``w_risk(t) * R_risk`` to a vector env of CorrectionEnvs (see the module docstring)."""
-
-    def __init__(self, venv: VecEnv, scorer: RiskScorer, method: Method, curriculum: Curriculum) -> None:
-        super().__init__(venv)
-        if scorer.n_envs != venv.num_envs:
-            raise ValueError(f"the scorer tracks {scorer.n_envs} envs, the vector env has {venv.num_envs}")
-        if not hasattr(venv, "reset_infos"):
-            raise TypeError("RiskShaping must wrap the base vector env (DummyVecEnv/SubprocVecEnv) directly")
-        self.scorer = scorer
-        self.method = method
-        self.curriculum = curriculum
-        self._frames = FrameTable.allocate(venv.num_envs, BODIES, FRAMES)
-        self.set_timestep(0)
-
-    def set_timestep(self, timestep: int) -> None:
-        """The curriculum at global ``timestep``, here and in every env (call at rollout start)."""
-        self._risk_weight = curriculum_at(self.curriculum, timestep).weights["risk"] if self.method.risk else 0.0
-        self.venv.env_method("set_timestep", timestep)
-
-    def reset(self) -> np.ndarray:
-        obs = self.venv.reset()
-        for i in range(self.num_envs):
-            self._start(i, self.venv.reset_infos[i])
-        return obs
-
-    def _start(self, env: int, info: dict) -> None:
-        self.scorer.reset(env, info["risk_context"], info["risk_preroll"])
-
-    def step_wait(self):
-        obs, rewards, dones, infos = self.venv.step_wait()
-        _stack_frames(self._frames, [info["risk_frame"] for info in infos])
-        mu, rho = self.scorer.score(self._frames)
-        terms = risk_term(mu, rho, self.method.alpha_tail)
-        rewards = rewards + (self._risk_weight * terms).astype(rewards.dtype)
-        for i, info in enumerate(infos):
-            info["reward_terms"]["risk"] = float(terms[i])
-            info["mu_hat"], info["rho_hat"] = float(mu[i]), float(rho[i])
-            if dones[i]:
-                self._start(i, self.venv.reset_infos[i])
-        return obs, rewards, dones, infos
 
 
 def _stack_frames(out: FrameTable, rows: Sequence[FrameTable]) -> None:

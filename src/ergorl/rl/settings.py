@@ -10,11 +10,16 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass, field, fields
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from ergorl.errors import ConfigError
+from ergorl.risk.features import FeatureSpec
+from ergorl.rl.library import ClipLibrary
+from ergorl.sim.safety import SafetyLimits
+from ergorl.sim.scenes import SceneSettings
 from ergorl.sim.tables import HINGE_DEFS
 
 REWARD_TERMS: tuple[str, ...] = ("task", "risk", "smooth", "energy", "physics")
@@ -142,3 +147,55 @@ class Curriculum:
         if any(w < 0 for p in points for w in p.weights.values()):
             raise ConfigError("rl.curriculum weights must be >= 0")
         return cls(tuple(points))
+
+
+@dataclass(frozen=True)
+class EnvArtifacts:
+    """The workflow files an environment is built from."""
+
+    retarget_index: Path
+    subjects: Path
+    humanoid_dir: Path
+    observation_stats: Path
+    student: Path
+
+    @classmethod
+    def under(cls, results: str | Path = "results") -> "EnvArtifacts":
+        r = Path(results)
+        return cls(r / "retarget" / "index.parquet", r / "subjects" / "subjects.parquet", r / "humanoids",
+                   r / "rl" / "observation_stats.npz", r / "risk" / "student.pt")
+
+
+@dataclass(frozen=True)
+class EnvConfig:
+    """The records of a workflow config that an environment needs."""
+
+    env: EnvSettings
+    reward: RewardSettings
+    curriculum: Curriculum
+    methods: Mapping[str, Method]
+    limits: SafetyLimits
+    scenes: SceneSettings
+    risk_spec: FeatureSpec
+    seed: int
+
+    @classmethod
+    def of(cls, config: Mapping[str, Any]) -> "EnvConfig":
+        rl = config["rl"]
+        return cls(EnvSettings.from_config(rl["env"], int(config["risk"]["window_frames"])),
+                   RewardSettings.from_config(rl["reward"]), Curriculum.from_config(rl["curriculum"]),
+                   methods_from_config(rl["methods"]), SafetyLimits.from_config(config["safety"]),
+                   SceneSettings.from_config(config["scenes"]), FeatureSpec.from_config(config),
+                   int(config["seed"]))
+
+    def method(self, name: str) -> Method:
+        if name not in self.methods:
+            raise ConfigError(f"method {name!r} is not in rl.methods ({sorted(self.methods)})")
+        return self.methods[name]
+
+
+def make_library(cfg: EnvConfig, artifacts: EnvArtifacts, split: str | None = None,
+                 categories: tuple[str, ...] | None = None) -> ClipLibrary:
+    """The clips of ``split`` (default ``rl.env.split``) as a library."""
+    return ClipLibrary(artifacts.retarget_index, artifacts.subjects, artifacts.humanoid_dir, cfg.scenes, cfg.seed,
+                       split=cfg.env.split if split is None else split, categories=categories)

@@ -57,26 +57,36 @@ JOINT_CHAINS: tuple[JointChain, ...] = _joint_chains()  # 12 joints: 8 ball join
 def quat_to_matrix(quat: np.ndarray) -> np.ndarray:
     """Rotation matrices (..., 3, 3) of unit quaternions (..., 4) in MuJoCo's (w, x, y, z) order."""
     q = np.asarray(quat, dtype=float)
-    q = q / np.linalg.norm(q, axis=-1, keepdims=True)
-    w, x, y, z = np.moveaxis(q, -1, 0)
-    return np.stack([
-        np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)], axis=-1),
-        np.stack([2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)], axis=-1),
-        np.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], axis=-1),
-    ], axis=-2)
+    q = q / np.sqrt(np.einsum("...i,...i->...", q, q))[..., None]
+    w, x, y, z = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
+    out = np.empty((*q.shape[:-1], 3, 3))
+    out[..., 0, 0] = 1 - 2 * (y * y + z * z)
+    out[..., 0, 1] = 2 * (x * y - w * z)
+    out[..., 0, 2] = 2 * (x * z + w * y)
+    out[..., 1, 0] = 2 * (x * y + w * z)
+    out[..., 1, 1] = 1 - 2 * (x * x + z * z)
+    out[..., 1, 2] = 2 * (y * z - w * x)
+    out[..., 2, 0] = 2 * (x * z - w * y)
+    out[..., 2, 1] = 2 * (y * z + w * x)
+    out[..., 2, 2] = 1 - 2 * (x * x + y * y)
+    return out
+
+
+_OTHER_AXES = {0: (1, 2), 1: (2, 0), 2: (0, 1)}  # (a, b) with R[a, a] = R[b, b] = c, R[b, a] = s, R[a, b] = -s
 
 
 def axis_rotation(angle: np.ndarray, axis: int) -> np.ndarray:
     """Rotation matrices (..., 3, 3) about a coordinate axis (0 = x, 1 = y, 2 = z) by ``angle``."""
+    angle = np.asarray(angle, dtype=float)
     c, s = np.cos(angle), np.sin(angle)
-    one, zero = np.ones_like(c), np.zeros_like(c)
-    if axis == 0:
-        rows = [[one, zero, zero], [zero, c, -s], [zero, s, c]]
-    elif axis == 1:
-        rows = [[c, zero, s], [zero, one, zero], [-s, zero, c]]
-    else:
-        rows = [[c, -s, zero], [s, c, zero], [zero, zero, one]]
-    return np.stack([np.stack(r, axis=-1) for r in rows], axis=-2)
+    a, b = _OTHER_AXES[axis]
+    out = np.zeros((*angle.shape, 3, 3))
+    out[..., axis, axis] = 1.0
+    out[..., a, a] = c
+    out[..., b, b] = c
+    out[..., b, a] = s
+    out[..., a, b] = -s
+    return out
 
 
 def six_d(matrix: np.ndarray) -> np.ndarray:
@@ -144,10 +154,11 @@ def to_heading_frame(root: RootState, world_vector: np.ndarray) -> np.ndarray:
     return np.einsum("...ji,...j->...i", root.heading, world_vector)
 
 
-def compact_frame(qpos: np.ndarray, qvel: np.ndarray, dt: float) -> np.ndarray:
+def compact_frame(qpos: np.ndarray, qvel: np.ndarray, dt: float, root: RootState | None = None) -> np.ndarray:
     """The history block of states (..., 41): pelvis height (1), pelvis tilt as 6D in the heading
-    frame (6), pelvis linear and angular velocity in the heading frame x ``dt`` (6), hinge angles (28)."""
-    root = root_state(qpos, qvel)
+    frame (6), pelvis linear and angular velocity in the heading frame x ``dt`` (6), hinge angles
+    (28). ``root``: :func:`root_state` of the same states, if at hand."""
+    root = root_state(qpos, qvel) if root is None else root
     return np.concatenate([qpos[..., ROOT_Z:ROOT_Z + 1], six_d(root.local_orientation), root.linear_velocity * dt,
                            root.angular_velocity * dt, qpos[..., HINGE_QPOS]], axis=-1)
 

@@ -1,0 +1,127 @@
+"""Learnability probe: SB3 PPO on the correction env against the zero-residual (RTO) baseline.
+
+Trains one PPO policy (paper hyperparameters: 8 envs x 512 steps, minibatch 256, 10 epochs,
+lr 3e-4, gamma 0.99, GAE 0.95, clip 0.2; reward normalised by VecNormalize without clipping the
+terminal penalty away) and evaluates it every ``--eval-every`` steps, deterministically, on a
+fixed list of episodes (held-out clips x RTO scene indices), beside RTO on the same episodes.
+Env and reward keys can be overridden from the command line (``--env residual_filter=0.8``,
+``--reward physics_parts.balance=1``). Prints and writes a JSON learning curve.
+
+Usage (after ``make all``)::
+
+    python scripts/probe_learning.py --timesteps 200000 --out /tmp/probe.json [--env KEY=VALUE ...]
+"""
+
+from __future__ import annotations
+
+import argparse
+import copy
+import json
+import logging
+import time
+from pathlib import Path
+
+import torch
+import yaml
+from stable_baselines3 import PPO
+from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.vec_env import VecNormalize
+
+from ergorl.configfile import load_config
+from ergorl.rl.build import make_batch, make_vec_env
+from ergorl.rl.rollout import run_episodes, sb3_policy, zero_policy
+from ergorl.rl.settings import EnvArtifacts, EnvConfig, make_library
+
+STATIONARY = ("stoop_bend", "crouch", "reach", "overhead")
+log = logging.getLogger("probe")
+
+
+def _set(config: dict, dotted: str, value: str) -> None:
+    keys = dotted.split(".")
+    node = config
+    for key in keys[:-1]:
+        node = node.setdefault(key, {})
+    node[keys[-1]] = yaml.safe_load(value)
+
+
+class Curriculum(BaseCallback):
+    """Pushes the curriculum at every rollout start."""
+
+    def _on_rollout_start(self) -> None:
+        self.training_env.set_timestep(self.num_timesteps)
+
+    def _on_step(self) -> bool:
+        return True
+
+
+def evaluate(config: dict, method: str, policy, episodes: list[dict], library, n_parallel: int = 16):
+    return run_episodes(make_batch(method, n_parallel, config, library=library), policy, episodes)
+
+
+def summary(table) -> dict:
+    return {"success": round(float(table.success.mean()), 4), "mu_hat": round(float(table.mu_hat.mean()), 4),
+            "rho_hat": round(float(table.rho_hat.mean()), 4), "residual_rad": round(float(table.residual.mean()), 4),
+            "return": round(float(table["return"].mean()), 2), "episodes": len(table),
+            "task": round(float(table.task.mean()), 4)}
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--config", default="config/config.yaml")
+    parser.add_argument("--method", default="proposed")
+    parser.add_argument("--timesteps", type=int, default=200_000)
+    parser.add_argument("--eval-every", type=int, default=50_000)
+    parser.add_argument("--eval-split", default="val")
+    parser.add_argument("--eval-scenes", type=int, default=3)
+    parser.add_argument("--categories", default=",".join(STATIONARY))
+    parser.add_argument("--log-std-init", type=float, default=-2.5)
+    parser.add_argument("--target-kl", type=float, default=None)
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--n-envs", type=int, default=8)
+    parser.add_argument("--n-steps", type=int, default=512)
+    parser.add_argument("--net", default="256,256")
+    parser.add_argument("--env", action="append", default=[], help="rl.env KEY=VALUE")
+    parser.add_argument("--reward", action="append", default=[], help="rl.reward KEY=VALUE")
+    parser.add_argument("--out", required=True)
+    args = parser.parse_args()
+    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(message)s")
+    torch.set_num_threads(1)
+    config = copy.deepcopy(load_config(args.config))
+    for item in args.env:
+        _set(config["rl"]["env"], *item.split("=", 1))
+    for item in args.reward:
+        _set(config["rl"]["reward"], *item.split("=", 1))
+    categories = tuple(args.categories.split(","))
+    cfg = EnvConfig.of(config)
+    eval_library = make_library(cfg, EnvArtifacts.under(), split=args.eval_split, categories=categories)
+    episodes = [{"clip_id": c, "scene_index": k, "start_frame": 0} for c in eval_library.clip_ids
+                for k in range(args.eval_scenes)]
+    t0 = time.perf_counter()
+    rto = summary(evaluate(config, args.method, zero_policy, episodes, eval_library))
+    log.info("RTO on %d episodes: %s (%.0f s)", len(episodes), rto, time.perf_counter() - t0)
+
+    venv = VecNormalize(make_vec_env(args.method, args.n_envs, args.seed, config, categories=categories),
+                        norm_obs=False, norm_reward=True, clip_reward=1e6, gamma=0.99)
+    model = PPO("MlpPolicy", venv, n_steps=args.n_steps, batch_size=256, n_epochs=10, learning_rate=3e-4, gamma=0.99,
+                gae_lambda=0.95, clip_range=0.2, target_kl=args.target_kl, seed=args.seed, verbose=0,
+                policy_kwargs={"log_std_init": args.log_std_init, "net_arch": [int(w) for w in args.net.split(",")]}, device="cpu")
+    curve = []
+    result = {"args": vars(args), "rto": rto, "curve": curve}
+    done = 0
+    while done < args.timesteps:
+        t = time.perf_counter()
+        model.learn(args.eval_every, reset_num_timesteps=False, callback=Curriculum())
+        done = model.num_timesteps
+        train_s = time.perf_counter() - t
+        t = time.perf_counter()
+        point = {"timesteps": done, **summary(evaluate(config, args.method, sb3_policy(model), episodes, eval_library)),
+                 "std": round(float(torch.exp(model.policy.log_std).mean()), 4),
+                 "train_fps": round(args.eval_every / train_s), "eval_s": round(time.perf_counter() - t)}
+        curve.append(point)
+        log.info("%s", point)
+        Path(args.out).write_text(json.dumps(result, indent=1))
+    print(json.dumps(result, indent=1))
+
+
+if __name__ == "__main__":
+    main()
