@@ -126,3 +126,42 @@ risk:                        # rule-based risk, diffusion teacher, calibration, 
   eval:
     teacher_samples: 64      # samples per held-out window for the teacher's own (mu, rho)
     timing_repeats: 20
+
+rl:                          # the correction environment and the trained methods (README, "RL environment")
+  env:
+    residual_bound_rad:      # bound_j of a = bound_j * tanh(u), per joint group (rad)
+      abdomen: 0.15
+      neck: 0.15
+      shoulder: 0.2
+      elbow: 0.2
+      hip: 0.15
+      knee: 0.2
+      ankle: 0.1
+    snippet_offsets: [1, 2, 4, 8]   # reference frames ahead in the observation's snippet
+    phase_tokens: 8          # one-hot slots of the stage token
+    action_clip: 3.0         # PPO acts on u in [-3, 3] (tanh(3) = 0.995)
+    residual_filter: 0.0     # applied residual = f * previous + (1 - f) * new (0 = off)
+    max_start_frame: 0       # training episodes start at a frame uniform in 0..this
+    obs_clip: 10.0           # normalised observations clipped to +-this
+    split: train             # clips of training episodes
+  reward:                    # each term normalised to [-1, 0]: exp(-(error / scale)^2) - 1
+    terminal_penalty: 100.0  # P_term, once on a safety termination
+    joint_pose_rad: 0.15
+    key_body_m: 0.10
+    root_m: 0.10
+    goal_m: 0.10
+    action_rate_rad: 0.02
+    joint_accel_rad_s2: 60.0
+    foot_slip_m_s: 0.10
+    com_margin_m: 0.03
+    task_parts: {pose: 1.0, key_bodies: 1.0, root: 1.0, goal: 1.0}
+    physics_parts: {slip: 1.0, balance: 0.0}
+  curriculum:                # w_k(t), piecewise linear in the global timestep
+    - {step: 0, task: 0.6, smooth: 0.2, energy: 0.1, physics: 0.1, risk: 0.0}
+    - {step: 50000, task: 0.6, smooth: 0.2, energy: 0.1, physics: 0.1, risk: 0.0}
+    - {step: 150000, task: 0.4, smooth: 0.1, energy: 0.05, physics: 0.05, risk: 0.2}
+  methods:                   # every trained method is one entry of switches
+    spo: {risk: false, alpha_tail: 0.0}              # no risk term
+    ppo: {risk: true, alpha_tail: 0.0}               # mean risk only
+    proposed: {risk: true, alpha_tail: 1.0}          # mean + tail
+    no_subject: {risk: true, alpha_tail: 1.0, subject: false}   # proposed without subject descriptors

@@ -24,11 +24,12 @@ from pathlib import Path
 import torch
 import yaml
 from stable_baselines3 import PPO
-from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.vec_env import VecNormalize
 
 from ergorl.configfile import load_config
 from ergorl.rl.build import make_batch, make_vec_env
+from ergorl.rl.callbacks import CurriculumCallback
+from ergorl.rl.policy import policy_kwargs
 from ergorl.rl.rollout import run_episodes, sb3_policy, zero_policy
 from ergorl.rl.settings import EnvArtifacts, EnvConfig, make_library
 
@@ -42,16 +43,6 @@ def _set(config: dict, dotted: str, value: str) -> None:
     for key in keys[:-1]:
         node = node.setdefault(key, {})
     node[keys[-1]] = yaml.safe_load(value)
-
-
-class Curriculum(BaseCallback):
-    """Pushes the curriculum at every rollout start."""
-
-    def _on_rollout_start(self) -> None:
-        self.training_env.set_timestep(self.num_timesteps)
-
-    def _on_step(self) -> bool:
-        return True
 
 
 def evaluate(config: dict, method: str, policy, episodes: list[dict], library, n_parallel: int = 16):
@@ -104,18 +95,19 @@ def main() -> None:
                         norm_obs=False, norm_reward=True, clip_reward=1e6, gamma=0.99)
     model = PPO("MlpPolicy", venv, n_steps=args.n_steps, batch_size=256, n_epochs=10, learning_rate=3e-4, gamma=0.99,
                 gae_lambda=0.95, clip_range=0.2, target_kl=args.target_kl, seed=args.seed, verbose=0,
-                policy_kwargs={"log_std_init": args.log_std_init, "net_arch": [int(w) for w in args.net.split(",")]}, device="cpu")
+                policy_kwargs=policy_kwargs(cfg.env.history_frames, [int(w) for w in args.net.split(",")], args.log_std_init),
+                device="cpu")
     curve = []
     result = {"args": vars(args), "rto": rto, "curve": curve}
     done = 0
     while done < args.timesteps:
         t = time.perf_counter()
-        model.learn(args.eval_every, reset_num_timesteps=False, callback=Curriculum())
+        model.learn(args.eval_every, reset_num_timesteps=False, callback=CurriculumCallback())
         done = model.num_timesteps
         train_s = time.perf_counter() - t
         t = time.perf_counter()
         point = {"timesteps": done, **summary(evaluate(config, args.method, sb3_policy(model), episodes, eval_library)),
-                 "std": round(float(torch.exp(model.policy.log_std).mean()), 4),
+                 "std": round(float(torch.exp(model.policy.log_std.detach()).mean()), 4),
                  "train_fps": round(args.eval_every / train_s), "eval_s": round(time.perf_counter() - t)}
         curve.append(point)
         log.info("%s", point)

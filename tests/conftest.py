@@ -69,3 +69,14 @@ def smpl_dir(tmp_path_factory) -> Path:
     out = tmp_path_factory.mktemp("smpl")
     write_smpl_standin(out, genders=("neutral", "male", "female"), seed=0)
     return out
+
+
+@pytest.fixture(scope="session")
+def smoke_workdir(tmp_path_factory) -> Path:
+    """A fresh checkout with the whole workflow run on config/smoke.yaml, once per session. Tests
+    read its results (or dry-run in it); none may change them."""
+    from test_workflow import fresh_checkout, snakemake
+
+    workdir = fresh_checkout(tmp_path_factory.mktemp("workflow") / "run")
+    snakemake(workdir, "all", "--configfile", "config/smoke.yaml")
+    return workdir

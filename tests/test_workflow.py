@@ -51,13 +51,12 @@ def scheduled_rules(result: subprocess.CompletedProcess) -> set[str]:
 
 
 @pytest.fixture(scope="module")
-def workdir(tmp_path_factory) -> Path:
-    return fresh_checkout(tmp_path_factory.mktemp("workflow") / "run")
+def workdir(smoke_workdir) -> Path:
+    return smoke_workdir
 
 
 @pytest.mark.slow
 def test_smoke_workflow_builds_everything(workdir):
-    snakemake(workdir, "all", "--configfile", "config/smoke.yaml")
     index = pd.read_parquet(workdir / "results/clips/index.parquet")
     for column in ("clip_id", "subject_id", "category", "source", "split", "start_frame", "n_frames", "fps"):
         assert column in index.columns
@@ -112,6 +111,7 @@ def test_smoke_workflow_builds_everything(workdir):
     assert teacher.sample(x, 3).shape == (5, 3)
     for rel in ("results/figures/postures.png", "results/figures/retarget_check.png", "results/figures/rto_terminations.png",
                 "results/figures/risk_calibration.png", "results/risk/calibration.json",
+                "results/rl/observation_stats.npz", "results/rl/env_spec.json",
                 "results/data/body_models/smpl/SMPL_NEUTRAL.pkl", "results/data/babel/train.json",
                 "logs/data/clips.log", "benchmarks/data/clips.tsv"):
         assert (workdir / rel).is_file(), rel

@@ -63,11 +63,15 @@ def goal_frame(scene: Scene, key_positions: np.ndarray) -> int:
 
 
 class ClipLibrary:
-    """Clips of one split with their references, subjects and humanoids (see the module docstring)."""
+    """Clips of one split with their references, subjects and humanoids (see the module docstring).
+
+    The retarget index's reference paths are relative to the workflow directory ``root`` (as the
+    workflow writes them) or absolute."""
 
     def __init__(self, retarget_index: str | Path | pd.DataFrame, subjects: str | Path | pd.DataFrame,
                  humanoid_dir: str | Path, scene_settings: SceneSettings, seed: int,
-                 split: str | None = "train", categories: tuple[str, ...] | None = None) -> None:
+                 split: str | None = "train", categories: tuple[str, ...] | None = None,
+                 root: str | Path = ".") -> None:
         index = retarget_index if isinstance(retarget_index, pd.DataFrame) else _read_table(retarget_index)
         table = subjects if isinstance(subjects, pd.DataFrame) else _read_table(subjects)
         if split is not None:
@@ -85,6 +89,7 @@ class ClipLibrary:
         if missing:
             raise DataFormatError(str(subjects) if not isinstance(subjects, pd.DataFrame) else "subjects",
                                   f"no descriptors for subjects {missing}", "rerun the subjects rule")
+        self.root = Path(root)  # the workflow directory: the index's relative reference paths start here
         self.humanoid_dir = Path(humanoid_dir)
         self.scene_settings = scene_settings
         self.seed = seed
@@ -114,11 +119,12 @@ class ClipLibrary:
             row = self.rows.get(clip_id)
             if row is None:
                 raise KeyError(f"clip {clip_id!r} is not in this library ({len(self)} clips of the split)")
+            path = self.root / row["path"]  # an absolute path stays as it is
             try:
-                with np.load(row["path"]) as npz:
+                with np.load(path) as npz:
                     self._references[clip_id] = {k: np.asarray(npz[k]) for k in REFERENCE_KEYS}
             except (OSError, KeyError, ValueError) as exc:
-                raise DataFormatError(row["path"], f"unreadable reference ({exc})", "rerun the retarget rule") from exc
+                raise DataFormatError(path, f"unreadable reference ({exc})", "rerun the retarget rule") from exc
         return self._references[clip_id]
 
     def episode(self, rng: np.random.Generator, clip_id: str | None = None, scene_index: int | None = None,

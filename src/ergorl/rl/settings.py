@@ -158,12 +158,15 @@ class EnvArtifacts:
     humanoid_dir: Path
     observation_stats: Path
     student: Path
+    root: Path = Path(".")  # the workflow directory (the retarget index's paths are relative to it)
 
     @classmethod
-    def under(cls, results: str | Path = "results") -> "EnvArtifacts":
-        r = Path(results)
+    def under(cls, root: str | Path = ".") -> "EnvArtifacts":
+        """The workflow's layout in the workflow directory ``root`` (``root/results/...``)."""
+        root = Path(root)
+        r = root / "results"
         return cls(r / "retarget" / "index.parquet", r / "subjects" / "subjects.parquet", r / "humanoids",
-                   r / "rl" / "observation_stats.npz", r / "risk" / "student.pt")
+                   r / "rl" / "observation_stats.npz", r / "risk" / "student.pt", root)
 
 
 @dataclass(frozen=True)
@@ -198,4 +201,4 @@ def make_library(cfg: EnvConfig, artifacts: EnvArtifacts, split: str | None = No
                  categories: tuple[str, ...] | None = None) -> ClipLibrary:
     """The clips of ``split`` (default ``rl.env.split``) as a library."""
     return ClipLibrary(artifacts.retarget_index, artifacts.subjects, artifacts.humanoid_dir, cfg.scenes, cfg.seed,
-                       split=cfg.env.split if split is None else split, categories=categories)
+                       split=cfg.env.split if split is None else split, categories=categories, root=artifacts.root)

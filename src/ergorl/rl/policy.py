@@ -1,0 +1,46 @@
+"""The policy network's input encoder: a per-frame encoder shared over the history.
+
+The observation's ``history`` block (H frames x 41, :mod:`ergorl.rl.observation`) is 79 % of its
+1660 dims; fed flat to two [256, 256] MLPs (actor and critic) it made a PPO update cost more than
+collecting its rollout. :class:`HistoryEncoder` (an SB3 features extractor) maps every history
+frame through one shared linear layer (41 -> ``frame_features``, tanh), keeps the order
+(flattened, H x ``frame_features``) and passes the other blocks through unchanged, so the MLPs see
+H x 8 + 348 = 604 inputs at the defaults. Use it through :func:`policy_kwargs`.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import gymnasium as gym
+import torch
+from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
+from torch import nn
+
+from ergorl.rl.state import COMPACT_FRAME_SIZE
+
+
+class HistoryEncoder(BaseFeaturesExtractor):
+    """Shared per-frame encoding of the leading ``history_frames x frame_size`` observation dims."""
+
+    def __init__(self, observation_space: gym.spaces.Box, history_frames: int, frame_size: int = COMPACT_FRAME_SIZE,
+                 frame_features: int = 8) -> None:
+        history = history_frames * frame_size
+        rest = int(observation_space.shape[0]) - history
+        if rest < 0:
+            raise ValueError(f"the observation has {observation_space.shape[0]} dims, fewer than the history's {history}")
+        super().__init__(observation_space, history_frames * frame_features + rest)
+        self.history_frames, self.frame_size, self.history = history_frames, frame_size, history
+        self.frame = nn.Sequential(nn.Linear(frame_size, frame_features), nn.Tanh())
+
+    def forward(self, observations: torch.Tensor) -> torch.Tensor:
+        batch = observations.shape[0]
+        frames = observations[:, : self.history].reshape(batch, self.history_frames, self.frame_size)
+        return torch.cat([self.frame(frames).reshape(batch, -1), observations[:, self.history:]], dim=1)
+
+
+def policy_kwargs(history_frames: int, net_arch: list[int], log_std_init: float, frame_features: int = 8) -> dict[str, Any]:
+    """SB3 ``policy_kwargs`` of the correction policy (history encoder, MLP heads, initial log std)."""
+    return {"features_extractor_class": HistoryEncoder,
+            "features_extractor_kwargs": {"history_frames": history_frames, "frame_features": frame_features},
+            "net_arch": list(net_arch), "log_std_init": log_std_init}

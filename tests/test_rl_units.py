@@ -1,0 +1,144 @@
+"""RL stage units without workflow results: state encodings, curriculum, reward shaping, settings, encoder."""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+import pytest
+import torch
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from scipy.spatial.transform import Rotation
+
+from ergorl.errors import ConfigError
+from ergorl.rl.curriculum import check_terminal_penalty, curriculum_at, max_step_cost
+from ergorl.rl.policy import HistoryEncoder
+from ergorl.rl.reward import shaped
+from ergorl.rl.settings import JOINT_GROUPS, Curriculum, EnvSettings, Method, methods_from_config
+from ergorl.rl.state import (
+    COMPACT_FRAME_SIZE, FULL_FRAME_SIZE, JOINT_CHAINS, axis_rotation, compact_frame, full_frame, joint_rotations_6d,
+    quat_to_matrix, six_d,
+)
+from ergorl.sim import humanoid as H
+from ergorl.sim import standing as ST
+from ergorl.sim.tables import JOINT_NAMES
+
+BOUNDS = {g: 0.1 for g in JOINT_GROUPS}
+
+
+@pytest.fixture(scope="module")
+def model(tmp_path_factory) -> mujoco.MjModel:
+    xml = H.write_humanoid_xml(ST.synthetic_subject(1.7, 68.0, "neutral"), tmp_path_factory.mktemp("rl") / "s.xml")
+    return mujoco.MjModel.from_xml_path(str(xml))
+
+
+def test_joint_rotations_are_mujocos_body_rotations(model):
+    """6D of each joint = 6D of parent^T child from MuJoCo's forward kinematics (hinges composed in chain order)."""
+    data = mujoco.MjData(model)
+    rng = np.random.default_rng(0)
+    data.qpos[7:] = rng.uniform(-0.9, 0.9, 28)
+    data.qpos[3:7] = Rotation.random(random_state=1).as_quat(scalar_first=True)
+    mujoco.mj_kinematics(model, data)
+    encoded = joint_rotations_6d(data.qpos[7:]).reshape(len(JOINT_CHAINS), 6)
+    assert len(JOINT_CHAINS) == 12 and sum(len(c.hinges) for c in JOINT_CHAINS) == 28
+    for i, chain in enumerate(JOINT_CHAINS):
+        body = model.jnt_bodyid[model.joint(JOINT_NAMES[chain.hinges[0]]).id]
+        parent = model.body_parentid[body]
+        relative = data.xmat[parent].reshape(3, 3).T @ data.xmat[body].reshape(3, 3)
+        np.testing.assert_allclose(encoded[i], six_d(relative), atol=1e-12, err_msg=chain.name)
+    np.testing.assert_allclose(quat_to_matrix(data.qpos[3:7]), data.xmat[model.body("pelvis").id].reshape(3, 3), atol=1e-12)
+
+
+@given(st.floats(-np.pi, np.pi), st.sampled_from([0, 1, 2]))
+def test_axis_rotations_match_scipy(angle, axis):
+    np.testing.assert_allclose(axis_rotation(np.array([angle]), axis)[0],
+                               Rotation.from_euler("xyz"[axis], angle).as_matrix(), atol=1e-12)
+
+
+@settings(max_examples=30, deadline=None)
+@given(st.floats(-np.pi, np.pi), st.floats(-5, 5), st.floats(-5, 5), st.integers(0, 2**16))
+def test_states_are_encoded_in_the_heading_frame(yaw, dx, dy, seed):
+    """Turning and shifting the whole state about the vertical leaves its encodings unchanged."""
+    rng = np.random.default_rng(seed)
+    qpos = np.concatenate([[0.3, -0.2, 0.9], Rotation.from_euler("xyz", rng.uniform(-0.5, 0.5, 3)).as_quat(scalar_first=True),
+                           rng.uniform(-1, 1, 28)])
+    qvel = rng.normal(size=34)
+    turn = Rotation.from_euler("z", yaw)
+    moved = qpos.copy()
+    moved[:3] = turn.apply(qpos[:3]) + [dx, dy, 0.0]
+    moved[3:7] = (turn * Rotation.from_quat(qpos[3:7], scalar_first=True)).as_quat(scalar_first=True)
+    moved_vel = qvel.copy()
+    moved_vel[:3] = turn.apply(qvel[:3])  # world-frame linear velocity turns; the local angular one does not
+    for encode, size in ((compact_frame, COMPACT_FRAME_SIZE), (full_frame, FULL_FRAME_SIZE)):
+        a, b = encode(qpos, qvel, 1 / 30), encode(moved, moved_vel, 1 / 30)
+        assert a.shape == (size,)
+        np.testing.assert_allclose(a, b, atol=1e-9)
+
+
+@given(st.floats(0, 1e3, allow_nan=False), st.floats(1e-3, 10))
+def test_shaped_terms_lie_in_minus_one_to_zero(error, scale):
+    value = float(shaped(error, scale))
+    assert -1.0 <= value <= 0.0
+    assert value == 0.0 if error == 0 else True
+    assert float(shaped(error + 1.0, scale)) <= value
+
+
+def _curriculum() -> Curriculum:
+    return Curriculum.from_config([
+        {"step": 0, "task": 0.6, "smooth": 0.2, "energy": 0.1, "physics": 0.1, "risk": 0.0, "payload_scale": 0.5},
+        {"step": 100, "task": 0.4, "smooth": 0.1, "energy": 0.05, "physics": 0.05, "risk": 0.2},
+    ])
+
+
+def test_the_curriculum_is_a_pure_piecewise_linear_function_of_the_timestep():
+    c = _curriculum()
+    assert curriculum_at(c, -5).weights == curriculum_at(c, 0).weights
+    assert curriculum_at(c, 0).weights["risk"] == 0.0 and curriculum_at(c, 0).payload_scale == 0.5
+    middle = curriculum_at(c, 50)
+    assert middle.weights["risk"] == pytest.approx(0.1) and middle.weights["task"] == pytest.approx(0.5)
+    assert middle.payload_scale == pytest.approx(0.75)
+    assert curriculum_at(c, 10**9).weights == curriculum_at(c, 100).weights
+    assert curriculum_at(c, 37) == curriculum_at(c, 37)
+    risk = [curriculum_at(c, t).weights["risk"] for t in range(0, 120, 5)]
+    assert risk == sorted(risk)
+
+
+def test_a_curriculum_where_dying_pays_is_refused():
+    c = _curriculum()
+    assert max_step_cost(c.points[-1].weights, alpha_tail=1.0) == pytest.approx(1.0)
+    check_terminal_penalty(c, terminal_penalty=100.0, alpha_tail=1.0)
+    with pytest.raises(ConfigError, match="end episodes early"):
+        check_terminal_penalty(c, terminal_penalty=50.0, alpha_tail=1.0)
+    with pytest.raises(ConfigError, match="steps must increase"):
+        Curriculum.from_config([{"step": 10}, {"step": 10}])
+    with pytest.raises(ConfigError, match="unknown keys"):
+        Curriculum.from_config([{"step": 0, "tsk": 1.0}])
+
+
+def test_env_settings_name_the_bad_key():
+    settings = EnvSettings(BOUNDS)
+    assert settings.bounds().shape == (28,) and (settings.bounds() == 0.1).all()
+    with pytest.raises(ConfigError, match="missing .'knee'"):
+        EnvSettings({g: 0.1 for g in JOINT_GROUPS if g != "knee"})
+    with pytest.raises(ConfigError, match="residual_filter"):
+        EnvSettings(BOUNDS, residual_filter=1.0)
+    with pytest.raises(ConfigError, match="rl.methods is empty"):
+        methods_from_config({})
+    assert methods_from_config({"a": {"subject": False}})["a"] == Method("a", risk=True, alpha_tail=1.0, subject=False)
+    with pytest.raises(ConfigError, match="alpha_tail"):
+        Method.from_config("b", {"alpha_tail": -1})
+
+
+def test_the_history_encoder_shares_one_frame_layer():
+    import gymnasium as gym
+
+    space = gym.spaces.Box(-10, 10, shape=(4 * 41 + 7,), dtype=np.float32)
+    encoder = HistoryEncoder(space, history_frames=4, frame_features=3)
+    assert encoder.features_dim == 4 * 3 + 7
+    x = torch.randn(5, 4 * 41 + 7)
+    out = encoder(x)
+    assert out.shape == (5, 19)
+    torch.testing.assert_close(out[:, 3:6], encoder.frame(x[:, 41:82]))  # frame 2 through the same layer
+    torch.testing.assert_close(out[:, 12:], x[:, 164:])
+    with pytest.raises(ValueError, match="fewer than the history"):
+        HistoryEncoder(gym.spaces.Box(-1, 1, shape=(10,)), history_frames=4)
