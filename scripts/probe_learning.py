@@ -21,6 +21,7 @@ import logging
 import time
 from pathlib import Path
 
+import numpy as np
 import torch
 import yaml
 from stable_baselines3 import PPO
@@ -28,7 +29,7 @@ from stable_baselines3.common.vec_env import VecNormalize
 
 from ergorl.configfile import load_config
 from ergorl.rl.build import make_batch, make_vec_env
-from ergorl.rl.callbacks import CurriculumCallback
+from ergorl.rl.callbacks import CriticWarmupCallback, CurriculumCallback
 from ergorl.rl.policy import policy_kwargs
 from ergorl.rl.rollout import run_episodes, sb3_policy, zero_policy
 from ergorl.rl.settings import EnvArtifacts, EnvConfig, make_library
@@ -64,15 +65,19 @@ def main() -> None:
     parser.add_argument("--eval-every", type=int, default=50_000)
     parser.add_argument("--eval-split", default="val")
     parser.add_argument("--eval-scenes", type=int, default=3)
+    parser.add_argument("--eval-train-clips", type=int, default=0, help="also evaluate on this many training clips (scene 0)")
     parser.add_argument("--categories", default=",".join(STATIONARY))
     parser.add_argument("--log-std-init", type=float, default=-2.5)
     parser.add_argument("--target-kl", type=float, default=None)
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--critic-warmup", type=int, default=0, help="steps with the actor held still")
+    parser.add_argument("--lr", type=float, default=3e-4)
     parser.add_argument("--n-envs", type=int, default=8)
     parser.add_argument("--n-steps", type=int, default=512)
     parser.add_argument("--net", default="256,256")
     parser.add_argument("--env", action="append", default=[], help="rl.env KEY=VALUE")
     parser.add_argument("--reward", action="append", default=[], help="rl.reward KEY=VALUE")
+    parser.add_argument("--set", action="append", default=[], help="any config KEY=VALUE (dotted key, YAML value)")
     parser.add_argument("--out", required=True)
     args = parser.parse_args()
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(message)s")
@@ -82,6 +87,8 @@ def main() -> None:
         _set(config["rl"]["env"], *item.split("=", 1))
     for item in args.reward:
         _set(config["rl"]["reward"], *item.split("=", 1))
+    for item in args.set:
+        _set(config, *item.split("=", 1))
     categories = tuple(args.categories.split(","))
     cfg = EnvConfig.of(config)
     eval_library = make_library(cfg, EnvArtifacts.under(), split=args.eval_split, categories=categories)
@@ -89,26 +96,35 @@ def main() -> None:
                 for k in range(args.eval_scenes)]
     t0 = time.perf_counter()
     rto = summary(evaluate(config, args.method, zero_policy, episodes, eval_library))
+    train_library = make_library(cfg, EnvArtifacts.under(), split="train", categories=categories)
+    train_clips = np.random.default_rng(0).permutation(len(train_library))[: args.eval_train_clips]
+    train_episodes = [{"clip_id": train_library.clip_ids[i], "scene_index": 0, "start_frame": 0} for i in sorted(train_clips)]
+    rto_train = summary(evaluate(config, args.method, zero_policy, train_episodes, train_library)) if train_episodes else {}
     log.info("RTO on %d episodes: %s (%.0f s)", len(episodes), rto, time.perf_counter() - t0)
 
     venv = VecNormalize(make_vec_env(args.method, args.n_envs, args.seed, config, categories=categories),
                         norm_obs=False, norm_reward=True, clip_reward=1e6, gamma=0.99)
-    model = PPO("MlpPolicy", venv, n_steps=args.n_steps, batch_size=256, n_epochs=10, learning_rate=3e-4, gamma=0.99,
+    model = PPO("MlpPolicy", venv, n_steps=args.n_steps, batch_size=256, n_epochs=10, learning_rate=args.lr, gamma=0.99,
                 gae_lambda=0.95, clip_range=0.2, target_kl=args.target_kl, seed=args.seed, verbose=0,
-                policy_kwargs=policy_kwargs(cfg.env.history_frames, [int(w) for w in args.net.split(",")], args.log_std_init),
+                policy_kwargs={**policy_kwargs(cfg.env.history_frames, [int(w) for w in args.net.split(",")],
+                                               args.log_std_init), "share_features_extractor": not args.critic_warmup},
                 device="cpu")
+    callbacks = [CurriculumCallback()] + ([CriticWarmupCallback(args.critic_warmup)] if args.critic_warmup else [])
     curve = []
-    result = {"args": vars(args), "rto": rto, "curve": curve}
+    result = {"args": vars(args), "rto": rto, "rto_train": rto_train, "curve": curve}
     done = 0
     while done < args.timesteps:
         t = time.perf_counter()
-        model.learn(args.eval_every, reset_num_timesteps=False, callback=CurriculumCallback())
+        model.learn(args.eval_every, reset_num_timesteps=False, callback=callbacks)
         done = model.num_timesteps
         train_s = time.perf_counter() - t
         t = time.perf_counter()
         point = {"timesteps": done, **summary(evaluate(config, args.method, sb3_policy(model), episodes, eval_library)),
                  "std": round(float(torch.exp(model.policy.log_std.detach()).mean()), 4),
-                 "train_fps": round(args.eval_every / train_s), "eval_s": round(time.perf_counter() - t)}
+                 "train_fps": round(args.eval_every / train_s), "eval_s": round(time.perf_counter() - t),
+                 "rollout_ep_len": round(float(np.mean([e["l"] for e in model.ep_info_buffer])), 1)}
+        if train_episodes:
+            point["train"] = summary(evaluate(config, args.method, sb3_policy(model), train_episodes, train_library))
         curve.append(point)
         log.info("%s", point)
         Path(args.out).write_text(json.dumps(result, indent=1))

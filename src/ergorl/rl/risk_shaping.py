@@ -1,23 +1,18 @@
 """The risk term of the reward: the risk student on every environment's post-transition window.
 
 :class:`RiskScorer` keeps one :class:`~ergorl.risk.tracker.RiskWindowTracker` over ``n`` envs and
-the student; after a vector step it pushes each environment's new frame, aggregates all windows
-at once and runs the student once (one forward call for all envs). :class:`RiskShaping` is the
-SB3 ``VecEnvWrapper`` that does this for a vector env of :class:`~ergorl.rl.env.CorrectionEnv`:
-it reads each env's frame record (``CorrectionEnv.risk_frame``, through ``get_attr``: cheap in a
-DummyVecEnv) and, at every (auto-)reset, the episode's context and pre-roll from the reset infos, and adds ``w_risk(t) * R_risk`` to the
-rewards. At an episode end the step's frame is the terminal state's (the window of
-``terminal_observation``), scored before the next episode's pre-roll replaces it.
+the student; after a vector step (:class:`~ergorl.rl.env.CorrectionBatch`) it pushes each env's
+new frame record, aggregates all windows at once and runs the student once (one forward call for
+all envs). At an episode's end the step's frame is the terminal state's, scored before the next
+episode's pre-roll replaces it. The student sees the raw features (the tracker's own), so a
+reward normaliser such as VecNormalize goes outside the env.
 
 R_risk = -(mu_hat + alpha_tail * rho_hat); a window with a non-finite feature (a diverged
-physics step) scores the worst, -(1 + alpha_tail). Wrap it directly around the base vector env
-(before VecNormalize), so the student sees raw features and the shaped reward is normalised with
-the rest.
+physics step) scores the worst, -(1 + alpha_tail).
 """
 
 from __future__ import annotations
 
-from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
@@ -58,14 +53,3 @@ def risk_term(mu: np.ndarray, rho: np.ndarray, alpha_tail: float) -> np.ndarray:
     """R_risk = -(mu + alpha_tail rho), the worst value -(1 + alpha_tail) where unknown (NaN)."""
     value = -(mu + alpha_tail * rho)
     return np.where(np.isfinite(value), value, -(1.0 + alpha_tail))
-
-
-def _stack_frames(out: FrameTable, rows: Sequence[FrameTable]) -> None:
-    """Row ``i`` of ``out`` = row 0 of ``rows[i]``."""
-    for i, row in enumerate(rows):
-        out.joint_angles[i] = row.joint_angles[0]
-        out.joint_velocities[i] = row.joint_velocities[0]
-        out.xpos[i] = row.xpos[0]
-        out.xmat[i] = row.xmat[0]
-        out.feet_on_floor[i] = row.feet_on_floor[0]
-        out.scalars[i] = row.scalars[0]
