@@ -24,11 +24,11 @@ from pathlib import Path
 import numpy as np
 import torch
 import yaml
-from stable_baselines3 import PPO
 from stable_baselines3.common.vec_env import VecNormalize
 
 from ergorl.configfile import load_config
 from ergorl.rl.build import make_batch, make_vec_env
+from ergorl.rl.kl_ppo import PriorKLPPO
 from ergorl.rl.callbacks import CriticWarmupCallback, CurriculumCallback
 from ergorl.rl.policy import policy_kwargs
 from ergorl.rl.rollout import run_episodes, sb3_policy, zero_policy
@@ -72,6 +72,8 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--critic-warmup", type=int, default=0, help="steps with the actor held still")
     parser.add_argument("--lr", type=float, default=3e-4)
+    parser.add_argument("--kl-beta", type=float, default=0.0, help="PriorKLPPO's beta (KL to N(0, prior_std) in u-space)")
+    parser.add_argument("--prior-std", type=float, default=None, help="default: exp(log_std_init)")
     parser.add_argument("--n-envs", type=int, default=8)
     parser.add_argument("--n-steps", type=int, default=512)
     parser.add_argument("--net", default="256,256")
@@ -104,7 +106,8 @@ def main() -> None:
 
     venv = VecNormalize(make_vec_env(args.method, args.n_envs, args.seed, config, categories=categories),
                         norm_obs=False, norm_reward=True, clip_reward=1e6, gamma=0.99)
-    model = PPO("MlpPolicy", venv, n_steps=args.n_steps, batch_size=256, n_epochs=10, learning_rate=args.lr, gamma=0.99,
+    model = PriorKLPPO("MlpPolicy", venv, kl_beta=args.kl_beta,
+                       prior_std=args.prior_std or float(np.exp(args.log_std_init)), n_steps=args.n_steps, batch_size=256, n_epochs=10, learning_rate=args.lr, gamma=0.99,
                 gae_lambda=0.95, clip_range=0.2, target_kl=args.target_kl, seed=args.seed, verbose=0,
                 policy_kwargs={**policy_kwargs(cfg.env.history_frames, [int(w) for w in args.net.split(",")],
                                                args.log_std_init), "share_features_extractor": not args.critic_warmup},

@@ -1,0 +1,113 @@
+"""PPO with a KL trust region to a prior policy: loss += beta * KL(pi_theta(.|s) || pi_prior(.|s)).
+
+SB3's ``PPO.train`` with one more term (the maintainers' advice for extra loss terms is to
+subclass the algorithm, DLR-RM/stable-baselines3#1881). Both distributions are diagonal
+Gaussians over the pre-squash action u (the residual is ``bound * tanh(u)``; KL is invariant
+under the same bijection on both sides, so the closed form in u-space is exact). The prior is
+``prior(observations) -> (mean, std)`` tensors; by default ``N(0, prior_std^2)`` per dimension:
+the demonstration itself (zero residual), which holds the policy mean near RTO unless the
+advantages consistently say otherwise. Logged as ``train/kl_prior``. ``kl_beta = 0`` is plain PPO.
+The motion-diffusion prior of the next stage plugs in as ``prior``.
+
+Saving and loading work as for any SB3 model; a custom ``prior`` callable is not saved: pass it
+back with ``PriorKLPPO.load(path, prior=...)``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+import torch as th
+from stable_baselines3 import PPO
+from stable_baselines3.common.utils import explained_variance
+from torch.nn import functional as F
+
+Prior = Callable[[th.Tensor], tuple[th.Tensor, th.Tensor]]
+
+
+class PriorKLPPO(PPO):
+    """PPO + beta * KL(pi || prior) (see the module docstring)."""
+
+    def __init__(self, *args: Any, kl_beta: float = 0.0, prior_std: float = 0.1, prior: Prior | None = None,
+                 **kwargs: Any) -> None:
+        if kl_beta < 0 or prior_std <= 0:
+            raise ValueError(f"kl_beta must be >= 0 and prior_std > 0, got {kl_beta} and {prior_std}")
+        self.kl_beta = kl_beta
+        self.prior_std = prior_std
+        self.prior = prior
+        super().__init__(*args, **kwargs)
+
+    def _excluded_save_params(self) -> list[str]:
+        return [*super()._excluded_save_params(), "prior"]
+
+    def prior_distribution(self, observations: th.Tensor, like: th.Tensor) -> tuple[th.Tensor, th.Tensor]:
+        """(mean, std) of the prior for a minibatch (``like``: a tensor of the action's shape)."""
+        if self.prior is not None:
+            return self.prior(observations)
+        return th.zeros_like(like), th.full_like(like, self.prior_std)
+
+    def train(self) -> None:
+        """One PPO update (SB3 2.x ``PPO.train``) with the prior KL added to the loss."""
+        self.policy.set_training_mode(True)
+        self._update_learning_rate(self.policy.optimizer)
+        clip_range = self.clip_range(self._current_progress_remaining)
+        clip_range_vf = None if self.clip_range_vf is None else self.clip_range_vf(self._current_progress_remaining)
+        entropy_losses, pg_losses, value_losses, clip_fractions, kl_priors = [], [], [], [], []
+        approx_kl_divs: list[float] = []
+        continue_training = True
+        loss = th.zeros(())
+        for epoch in range(self.n_epochs):
+            approx_kl_divs = []
+            for rollout_data in self.rollout_buffer.get(self.batch_size):
+                actions = rollout_data.actions
+                values, log_prob, entropy = self.policy.evaluate_actions(rollout_data.observations, actions)
+                distribution = self.policy.action_dist.distribution  # Normal(mean, std) of this minibatch, with grads
+                values = values.flatten()
+                advantages = rollout_data.advantages
+                if self.normalize_advantage and len(advantages) > 1:
+                    advantages = (advantages - advantages.mean()) / (advantages.std() + 1e-8)
+                ratio = th.exp(log_prob - rollout_data.old_log_prob)
+                policy_loss = -th.min(advantages * ratio, advantages * th.clamp(ratio, 1 - clip_range, 1 + clip_range)).mean()
+                pg_losses.append(policy_loss.item())
+                clip_fractions.append(th.mean((th.abs(ratio - 1) > clip_range).float()).item())
+                values_pred = values if clip_range_vf is None else rollout_data.old_values + th.clamp(
+                    values - rollout_data.old_values, -clip_range_vf, clip_range_vf)
+                value_loss = F.mse_loss(rollout_data.returns, values_pred)
+                value_losses.append(value_loss.item())
+                entropy_loss = -th.mean(-log_prob) if entropy is None else -th.mean(entropy)
+                entropy_losses.append(entropy_loss.item())
+                mean, std = distribution.mean, distribution.stddev
+                prior_mean, prior_std = self.prior_distribution(rollout_data.observations, mean)
+                kl_prior = (th.log(prior_std / std) + (std ** 2 + (mean - prior_mean) ** 2) / (2 * prior_std ** 2)
+                            - 0.5).sum(dim=1).mean()
+                kl_priors.append(kl_prior.item())
+                loss = policy_loss + self.ent_coef * entropy_loss + self.vf_coef * value_loss + self.kl_beta * kl_prior
+                with th.no_grad():
+                    log_ratio = log_prob - rollout_data.old_log_prob
+                    approx_kl_div = th.mean((th.exp(log_ratio) - 1) - log_ratio).cpu().numpy()
+                    approx_kl_divs.append(approx_kl_div)
+                if self.target_kl is not None and approx_kl_div > 1.5 * self.target_kl:
+                    continue_training = False
+                    break
+                self.policy.optimizer.zero_grad()
+                loss.backward()
+                th.nn.utils.clip_grad_norm_(self.policy.parameters(), self.max_grad_norm)
+                self.policy.optimizer.step()
+            self._n_updates += 1
+            if not continue_training:
+                break
+        explained_var = explained_variance(self.rollout_buffer.values.flatten(), self.rollout_buffer.returns.flatten())
+        record = self.logger.record
+        record("train/entropy_loss", np.mean(entropy_losses))
+        record("train/policy_gradient_loss", np.mean(pg_losses))
+        record("train/value_loss", np.mean(value_losses))
+        record("train/approx_kl", np.mean(approx_kl_divs))
+        record("train/clip_fraction", np.mean(clip_fractions))
+        record("train/kl_prior", np.mean(kl_priors))
+        record("train/loss", loss.item())
+        record("train/explained_variance", explained_var)
+        record("train/std", th.exp(self.policy.log_std).mean().item())
+        record("train/n_updates", self._n_updates, exclude="tensorboard")
+        record("train/clip_range", clip_range)

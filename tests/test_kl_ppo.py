@@ -1,0 +1,60 @@
+"""PriorKLPPO: SB3's PPO update plus beta * KL(pi || prior), on a small gymnasium task."""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import numpy as np
+import pytest
+import torch
+from stable_baselines3 import PPO
+
+from ergorl.rl.kl_ppo import PriorKLPPO
+
+KW = {"n_steps": 256, "batch_size": 64, "n_epochs": 3, "seed": 3, "device": "cpu",
+      "policy_kwargs": {"net_arch": [16, 16], "log_std_init": -1.0}}
+
+
+def _params(model) -> list[torch.Tensor]:
+    return [p.detach().clone() for p in model.policy.parameters()]
+
+
+@pytest.fixture(autouse=True)
+def one_thread():
+    torch.set_num_threads(1)
+
+
+def test_without_the_prior_term_it_is_sb3_ppo_exactly():
+    a = PPO("MlpPolicy", gym.make("Pendulum-v1"), **KW)  # construction seeds the global RNGs: learn right after
+    a.learn(512)
+    b = PriorKLPPO("MlpPolicy", gym.make("Pendulum-v1"), kl_beta=0.0, **KW)
+    b.learn(512)
+    for pa, pb in zip(_params(a), _params(b)):
+        torch.testing.assert_close(pa, pb, rtol=0, atol=0)
+
+
+def test_the_prior_holds_the_policy_mean():
+    """With a strong KL to N(0, 0.37), the mean action stays nearer zero than plain PPO's."""
+    obs = np.stack([gym.make("Pendulum-v1").reset(seed=s)[0] for s in range(64)])
+    means = {}
+    for beta in (0.0, 5.0):
+        model = PriorKLPPO("MlpPolicy", gym.make("Pendulum-v1"), kl_beta=beta, prior_std=float(np.exp(-1.0)), **KW)
+        model.learn(2048)
+        means[beta] = float(np.abs(model.predict(obs, deterministic=True)[0]).mean())
+        assert np.isfinite(model.logger.name_to_value["train/kl_prior"])
+    assert means[5.0] < 0.5 * means[0.0]
+
+
+def test_the_closed_form_is_torchs_kl():
+    p = torch.distributions.Normal(torch.tensor([0.3, -1.0]), torch.tensor([0.2, 0.5]))
+    q = torch.distributions.Normal(torch.zeros(2), torch.full((2,), 0.4))
+    closed = torch.log(q.stddev / p.stddev) + (p.stddev ** 2 + (p.mean - q.mean) ** 2) / (2 * q.stddev ** 2) - 0.5
+    torch.testing.assert_close(closed, torch.distributions.kl_divergence(p, q))
+
+
+def test_it_saves_and_loads_with_its_beta(tmp_path):
+    model = PriorKLPPO("MlpPolicy", gym.make("Pendulum-v1"), kl_beta=0.3, prior_std=0.2, prior=lambda o: None, **KW)
+    model.save(tmp_path / "m.zip")
+    loaded = PriorKLPPO.load(tmp_path / "m.zip", device="cpu")
+    assert loaded.kl_beta == 0.3 and loaded.prior_std == 0.2 and loaded.prior is None
+    with pytest.raises(ValueError, match="kl_beta"):
+        PriorKLPPO("MlpPolicy", gym.make("Pendulum-v1"), kl_beta=-1.0, **KW)
