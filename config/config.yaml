@@ -140,7 +140,7 @@ rl:                          # the correction environment and the trained method
     snippet_offsets: [1, 2, 4, 8]   # reference frames ahead in the observation's snippet
     phase_tokens: 8          # one-hot slots of the stage token
     action_clip: 3.0         # PPO acts on u in [-3, 3] (tanh(3) = 0.995)
-    residual_filter: 0.0     # applied residual = f * previous + (1 - f) * new (0 = off)
+    residual_filter: 0.8     # applied residual = f * previous + (1 - f) * new (0 = off; README, "Learnability")
     max_start_frame: 0       # training episodes start at a frame uniform in 0..this
     obs_clip: 10.0           # normalised observations clipped to +-this
     split: train             # clips of training episodes

@@ -72,6 +72,7 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--critic-warmup", type=int, default=0, help="steps with the actor held still")
     parser.add_argument("--lr", type=float, default=3e-4)
+    parser.add_argument("--sde-sample-freq", type=int, default=0, help="> 0: gSDE exploration, noise resampled every this many steps")
     parser.add_argument("--kl-beta", type=float, default=0.0, help="PriorKLPPO's beta (KL to N(0, prior_std) in u-space)")
     parser.add_argument("--prior-std", type=float, default=None, help="default: exp(log_std_init)")
     parser.add_argument("--n-envs", type=int, default=8)
@@ -109,6 +110,7 @@ def main() -> None:
     model = PriorKLPPO("MlpPolicy", venv, kl_beta=args.kl_beta,
                        prior_std=args.prior_std or float(np.exp(args.log_std_init)), n_steps=args.n_steps, batch_size=256, n_epochs=10, learning_rate=args.lr, gamma=0.99,
                 gae_lambda=0.95, clip_range=0.2, target_kl=args.target_kl, seed=args.seed, verbose=0,
+                use_sde=args.sde_sample_freq > 0, sde_sample_freq=args.sde_sample_freq,
                 policy_kwargs={**policy_kwargs(cfg.env.history_frames, [int(w) for w in args.net.split(",")],
                                                args.log_std_init), "share_features_extractor": not args.critic_warmup},
                 device="cpu")

@@ -148,7 +148,7 @@ def test_random_episodes_are_finite_and_pay_the_terminal_penalty_once(smoke, lib
 
 def test_actions_are_bounded_residuals_within_the_joint_range(smoke, library):
     config, artifacts = smoke
-    env = make_env("proposed", config, artifacts, library=library)
+    env = make_env("proposed", config, artifacts, library=library, residual_filter=0.0)
     env.reset(seed=0)
     bounds = env.batch.bounds
     _, _, _, _, info = env.step(np.full(28, 100.0, dtype=np.float32))  # clipped to the Box, then tanh

@@ -227,7 +227,7 @@ properties:
             default: [1, 2, 4, 8]
           phase_tokens: {type: integer, minimum: 1, default: 8}
           action_clip: {type: number, exclusiveMinimum: 0, default: 3.0}
-          residual_filter: {type: number, minimum: 0, exclusiveMaximum: 1, default: 0.0}
+          residual_filter: {type: number, minimum: 0, exclusiveMaximum: 1, default: 0.8}
           max_start_frame: {type: integer, minimum: 0, default: 0}
           obs_clip: {type: number, exclusiveMinimum: 0, default: 10.0}
           split: {enum: [train, val], default: train}

@@ -63,7 +63,7 @@ class EnvSettings:
     snippet_offsets: tuple[int, ...] = (1, 2, 4, 8)  # reference frames ahead in the snippet
     phase_tokens: int = 8  # one-hot slots of the stage token (later stages share the last slot)
     action_clip: float = 3.0  # PPO acts on u in [-action_clip, action_clip]; a = bound * tanh(u)
-    residual_filter: float = 0.0  # applied residual = f * previous + (1 - f) * new (0 = no filter)
+    residual_filter: float = 0.8  # applied residual = f * previous + (1 - f) * new (0 = no filter)
     max_start_frame: int = 0  # training episodes start at a frame uniform in 0..this (0 = frame 0)
     obs_clip: float = 10.0  # normalised observations are clipped to +-this
     split: str = "train"  # the clips training episodes come from
