@@ -4,7 +4,7 @@ The schedule is piecewise linear between the points of ``rl.curriculum`` (consta
 first and after the last), so it is deterministic, reproducible after a resume (it depends on
 ``num_timesteps`` only) and the same for every method. A training loop pushes it to the
 environments at every rollout start (``CorrectionEnv.set_timestep`` through ``env_method``, and
-:meth:`ergorl.rl.risk_shaping.RiskShaping.set_timestep`), so each rollout is reward-homogeneous.
+:meth:`ergorl.rl.vec_env.CorrectionVecEnv.set_timestep`), so each rollout is reward-homogeneous.
 
 Every term R_k lies in [-1, 0] except R_risk in [-(1 + alpha_tail), 0]
 (:mod:`ergorl.rl.reward`), so a step's reward is at least ``-max_step_cost``; a safety

@@ -10,8 +10,8 @@ exact, -0.63 at one scale, -> -1 far off); the risk term is on the calibrated sc
              demonstration's hand is inside a target region (the phase where the goal applies),
              the closest hand's distance outside the region (``goal_m``);
 ``risk``     ``-(mu_hat + alpha_tail * rho_hat)`` of the risk student on the window ending at the
-             new state (added by :class:`~ergorl.rl.risk_shaping.RiskShaping`), in
-             [-(1 + alpha_tail), 0];
+             new state (:class:`~ergorl.rl.risk_shaping.RiskScorer`, once per step for all
+             envs), in [-(1 + alpha_tail), 0];
 ``smooth``   mean of the RMS change of the applied residual (``action_rate_rad``) and the RMS
              hinge acceleration (``joint_accel_rad_s2``): jerk-like corrections;
 ``energy``   ``-mean((tau / tau_max)^2)`` over the actuators (torque limits of the subject's body);
@@ -31,11 +31,11 @@ from ergorl.risk.posture import BODIES
 from ergorl.rl.library import EpisodeSpec
 from ergorl.rl.settings import REWARD_TERMS, RewardSettings
 from ergorl.sim.frames import FrameTable
-from ergorl.sim.tables import HAND_BODIES, HINGE_QPOS, KEY_SITES, ROOT_BODY, ROOT_POS
+from ergorl.sim.tables import FOOT_BODIES, HAND_BODIES, HINGE_QPOS, KEY_SITES, ROOT_BODY, ROOT_POS
 
 _KEY_ROWS = np.array([BODIES.index(name) for name in KEY_SITES])  # key sites sit at these bodies' origins
 _HAND_ROWS = np.array([BODIES.index(name) for name in HAND_BODIES])
-_FOOT_ROWS = np.array([BODIES.index(name) for name in ("right_foot", "left_foot")])  # SOLE_GEOMS order
+_FOOT_ROWS = np.array([BODIES.index(name) for name in FOOT_BODIES])  # SOLE_GEOMS order (right, left)
 _ROOT_ROW = BODIES.index(ROOT_BODY)
 
 
