@@ -247,4 +247,4 @@ def test_sb3_ppo_trains_on_the_vector_env(smoke, library, tmp_path):
     loaded = PPO.load(tmp_path / "model.zip", device="cpu")
     obs = venv.reset()
     np.testing.assert_array_equal(model.predict(obs, deterministic=True)[0], loaded.predict(obs, deterministic=True)[0])
-    assert abs(float(torch.exp(model.policy.log_std).mean()) - np.exp(-2.5)) < 0.05
+    assert abs(float(torch.exp(model.policy.log_std.detach()).mean()) - np.exp(-2.5)) < 0.05

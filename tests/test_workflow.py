@@ -143,7 +143,9 @@ RISK_RULES = {"risk_windows", "train_teacher", "calibrate_teacher", "distill_stu
 
 @pytest.mark.slow
 @pytest.mark.parametrize("module, expected", [
-    ("risk/reba.py", RISK_RULES),  # imported by risk_windows only; the rest follow from its output
+    # imported by risk_windows (the rest of the risk stage follows from its output) and, through the risk
+    # features' subject descriptors and feature spec, by observation_stats
+    ("risk/reba.py", RISK_RULES | {"observation_stats"}),
     ("risk/evaluation.py", {"evaluate_risk", "risk_calibration_figure"}),
     ("report/rto_terminations.py", {"rto_terminations_figure"}),
     ("sim/render.py", {"postures"}),
