@@ -73,6 +73,8 @@ def main() -> None:
     parser.add_argument("--critic-warmup", type=int, default=0, help="steps with the actor held still")
     parser.add_argument("--lr", type=float, default=3e-4)
     parser.add_argument("--sde-sample-freq", type=int, default=0, help="> 0: gSDE exploration, noise resampled every this many steps")
+    parser.add_argument("--init-offset", default=None,
+                        help="warm start: the policy mean starts at this constant offset of scripts/search_posture_offsets.py")
     parser.add_argument("--kl-beta", type=float, default=0.0, help="PriorKLPPO's beta (KL to N(0, prior_std) in u-space)")
     parser.add_argument("--prior-std", type=float, default=None, help="default: exp(log_std_init)")
     parser.add_argument("--n-envs", type=int, default=8)
@@ -115,6 +117,15 @@ def main() -> None:
                                                args.log_std_init), "share_features_extractor": not args.critic_warmup},
                 device="cpu")
     callbacks = [CurriculumCallback()] + ([CriticWarmupCallback(args.critic_warmup)] if args.critic_warmup else [])
+    if args.init_offset:
+        from search_posture_offsets import CANDIDATES, offset_vector
+
+        bounds = cfg.env.bounds()
+        residual = np.clip(offset_vector(CANDIDATES[args.init_offset]), -0.999 * bounds, 0.999 * bounds)
+        with torch.no_grad():
+            model.policy.action_net.bias.copy_(torch.as_tensor(np.arctanh(residual / bounds), dtype=torch.float32))
+        start = summary(evaluate(config, args.method, sb3_policy(model), episodes, eval_library))
+        log.info("warm start %s before training: %s", args.init_offset, start)
     curve = []
     result = {"args": vars(args), "rto": rto, "rto_train": rto_train, "curve": curve}
     done = 0

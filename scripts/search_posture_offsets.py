@@ -32,6 +32,9 @@ CANDIDATES: dict[str, tuple[tuple[str, float], ...]] = {
     "neck_up_0.15": (("neck_extension", 0.15),),
     "upright_and_bent": (("trunk_extension", 0.1), ("knee_flexion", 0.15), ("hip_flexion", 0.08),
                          ("ankle_dorsiflexion", 0.07), ("neck_extension", 0.1)),
+    "load_close_0.2": (("elbow_flexion", 0.2), ("shoulder_flexion", -0.1)),  # hands nearer the trunk: shorter lever
+    "load_close_and_bent": (("elbow_flexion", 0.2), ("shoulder_flexion", -0.1), ("knee_flexion", 0.15),
+                            ("hip_flexion", 0.08), ("ankle_dorsiflexion", 0.07)),
 }
 
 
