@@ -70,6 +70,15 @@ def test_zero_action_reproduces_the_rto_episodes(smoke, library):
     assert (merged.residual == 0).all()
 
 
+def test_run_episodes_with_more_slots_than_episodes(smoke, library):
+    config, artifacts = smoke
+    episodes = [{"clip_id": library.clip_ids[1], "scene_index": 1, "start_frame": 200},
+                {"clip_id": library.clip_ids[0], "scene_index": 0, "start_frame": 220}]
+    table = run_episodes(make_batch("spo", 4, config, artifacts, library=library, risk=False), zero_policy, episodes)
+    assert list(table.episode) == [0, 1] and list(table.clip_id) == [e["clip_id"] for e in episodes]
+    assert table.steps.max() <= 40 and table.mu_hat.isna().all()
+
+
 def test_the_single_env_and_the_vector_env_are_the_same_code(smoke, library):
     config, artifacts = smoke
     env = make_env("proposed", config, artifacts, library=library)
