@@ -52,7 +52,7 @@ from ergorl.sim.contacts import reference_static_support
 from ergorl.sim.executor import Executor
 from ergorl.sim.frames import FrameTable
 from ergorl.sim.safety import SafetyLimits
-from ergorl.sim.tables import HINGE_QPOS, JOINT_NAMES
+from ergorl.sim.tables import FREE_JOINT_NQ, FREE_JOINT_NV, HINGE_QPOS, JOINT_NAMES
 
 NON_RISK_TERMS = ("task", "smooth", "energy", "physics")
 RESET_OPTIONS = ("clip_id", "scene_index", "start_frame")
@@ -93,8 +93,8 @@ class CorrectionBatch:
         self._cursor = np.zeros(n, dtype=int)
         self._steps = np.zeros(n, dtype=int)
         self._episode_steps = np.ones(n, dtype=int)
-        self._qpos = np.zeros((n, 7 + N_ACTUATORS))
-        self._qvel = np.zeros((n, 6 + N_ACTUATORS))
+        self._qpos = np.zeros((n, FREE_JOINT_NQ + N_ACTUATORS))
+        self._qvel = np.zeros((n, FREE_JOINT_NV + N_ACTUATORS))
         self._force = np.zeros((n, N_ACTUATORS))
         self._slots = np.arange(n)
         self.set_timestep(0)
