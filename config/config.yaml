@@ -160,8 +160,25 @@ rl:                          # the correction environment and the trained method
     - {step: 0, task: 0.6, smooth: 0.2, energy: 0.1, physics: 0.1, risk: 0.0}
     - {step: 50000, task: 0.6, smooth: 0.2, energy: 0.1, physics: 0.1, risk: 0.0}
     - {step: 150000, task: 0.4, smooth: 0.1, energy: 0.05, physics: 0.05, risk: 0.2}
-  methods:                   # every trained method is one entry of switches
-    spo: {risk: false, alpha_tail: 0.0}              # no risk term
-    ppo: {risk: true, alpha_tail: 0.0}               # mean risk only
-    proposed: {risk: true, alpha_tail: 1.0}          # mean + tail
-    no_subject: {risk: true, alpha_tail: 1.0, subject: false}   # proposed without subject descriptors
+  methods:                   # every trained method is one entry of switches (kl_beta: weight of the prior KL)
+    spo: {risk: false, alpha_tail: 0.0, kl_beta: 0.2}              # no risk term
+    ppo: {risk: true, alpha_tail: 0.0, kl_beta: 0.2}               # mean risk only
+    proposed: {risk: true, alpha_tail: 1.0, kl_beta: 0.2}          # mean + tail
+    no_subject: {risk: true, alpha_tail: 1.0, subject: false, kl_beta: 0.2}   # proposed without subject descriptors
+  seeds: 5                   # training seeds per method
+  train:                     # rule train_policy (PriorKLPPO; paper hyperparameters)
+    total_timesteps: 300000  # per method x seed; ~8-10 min per job with two jobs on 2 cores
+    n_envs: 8
+    n_steps: 512             # 8 x 512 = 4096 env steps per update
+    batch_size: 256
+    n_epochs: 10
+    learning_rate: 0.0003
+    gamma: 0.99
+    gae_lambda: 0.95
+    clip_range: 0.2
+    target_kl: 0.02          # early stop of an update's epochs (null = off)
+    log_std_init: -2.5       # initial exploration: u std 0.08 (about 0.012 rad of residual)
+    net_arch: [256, 256]     # actor and critic MLPs after the history encoder
+    frame_features: 8        # history encoder: features per history frame
+    prior_std: 0.082         # the demonstration prior N(0, prior_std^2) in u (until the diffusion prior)
+    checkpoint_every: 5      # rollouts between checkpoints

@@ -22,3 +22,12 @@ risk:
   eval:
     teacher_samples: 32
     timing_repeats: 5
+rl:
+  train:
+    total_timesteps: 1536
+    n_envs: 4
+    n_steps: 128
+    batch_size: 128
+    n_epochs: 2
+    net_arch: [32, 32]
+    checkpoint_every: 1

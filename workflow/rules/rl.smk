@@ -1,4 +1,4 @@
-# RL stage: the correction environment's artifacts (observation normalisation; later: policies per method x seed).
+# RL stage: the correction environment's artifacts (observation normalisation) and the policies per method x seed.
 
 
 rule observation_stats:
@@ -10,8 +10,9 @@ rule observation_stats:
     output:
         stats="results/rl/observation_stats.npz",
         spec="results/rl/env_spec.json",
-    params:
-        config={key: config[key] for key in ("rl", "risk", "safety", "scenes", "seed")},
+    params:  # the env's config; not rl.train or rl.seeds, so a new training budget keeps the statistics
+        config={"rl": {key: config["rl"][key] for key in ("env", "reward", "curriculum", "methods")},
+                **{key: config[key] for key in ("risk", "safety", "scenes", "seed")}},
     log:
         "logs/rl/observation_stats.log",
     threads: 1
@@ -20,3 +21,38 @@ rule observation_stats:
         runtime=5,  # minutes: 11 s on the default config (no benchmark: light rule)
     script:
         "../scripts/observation_stats.py"
+
+
+METHODS = list(config["rl"]["methods"])
+
+
+rule train_policy:
+    """PPO (+ the method's prior KL) for one method and seed, resumable from its checkpoints."""
+    input:
+        retarget=rules.retarget.output.index,
+        subjects=rules.subjects.output.table,
+        humanoids=rules.humanoids.output.models,
+        stats=rules.observation_stats.output.stats,
+        student=rules.distill_student.output.student,
+        code=code_inputs("train_policy"),
+    output:
+        model="results/rl/{method}/seed_{seed}/model.zip",
+        normaliser="results/rl/{method}/seed_{seed}/vecnormalize.pkl",
+        progress="results/rl/{method}/seed_{seed}/progress.csv",
+    wildcard_constraints:
+        method="|".join(METHODS),
+        seed=r"\d+",
+    params:
+        config={key: config[key] for key in ("rl", "risk", "safety", "scenes", "seed")},
+        checkpoints=lambda wildcards: f"results/rl/checkpoints/{wildcards.method}/seed_{wildcards.seed}",
+    log:
+        "logs/rl/train_policy/{method}_seed_{seed}.log",
+    benchmark:
+        "benchmarks/rl/train_policy/{method}_seed_{seed}.tsv"
+    threads: 1
+    resources:
+        mem_mb=4000,
+        # minutes: ~600 env steps/s per job with two jobs on 2 cores (scripts/probe_learning.py), x2 margin
+        runtime=lambda wildcards: max(5, int(2 * config["rl"]["train"]["total_timesteps"] / 600 / 60) + 1),
+    script:
+        "../scripts/train_policy.py"

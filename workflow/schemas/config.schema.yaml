@@ -297,4 +297,26 @@ properties:
             risk: {type: boolean, default: true}
             alpha_tail: {type: number, minimum: 0, default: 1.0}
             subject: {type: boolean, default: true}
+            kl_beta: {type: number, minimum: 0, default: 0.2}
+      seeds: {type: integer, minimum: 1, default: 5}
+      train:
+        type: object
+        additionalProperties: false
+        default: {}
+        properties:
+          total_timesteps: {type: integer, minimum: 1, default: 300000}
+          n_envs: {type: integer, minimum: 1, default: 8}
+          n_steps: {type: integer, minimum: 2, default: 512}
+          batch_size: {type: integer, minimum: 2, default: 256}
+          n_epochs: {type: integer, minimum: 1, default: 10}
+          learning_rate: {type: number, exclusiveMinimum: 0, default: 0.0003}
+          gamma: {type: number, exclusiveMinimum: 0, exclusiveMaximum: 1, default: 0.99}
+          gae_lambda: {type: number, minimum: 0, maximum: 1, default: 0.95}
+          clip_range: {type: number, exclusiveMinimum: 0, default: 0.2}
+          target_kl: {type: ["number", "null"], exclusiveMinimum: 0, default: 0.02}
+          log_std_init: {type: number, default: -2.5}
+          net_arch: {type: array, items: {type: integer, minimum: 1}, minItems: 1, default: [256, 256]}
+          frame_features: {type: integer, minimum: 1, default: 8}
+          prior_std: {type: number, exclusiveMinimum: 0, default: 0.082}
+          checkpoint_every: {type: integer, minimum: 1, default: 5}
 required: [selection]

@@ -34,6 +34,7 @@ class Method:
     risk: bool = True  # the risk term R_risk is in the reward
     alpha_tail: float = 1.0  # weight of the tail probability rho_hat inside R_risk
     subject: bool = True  # subject descriptors in the observation
+    kl_beta: float = 0.2  # weight of KL(pi || prior) in the PPO loss (0 = plain PPO)
 
     @classmethod
     def from_config(cls, name: str, cfg: Mapping[str, Any]) -> "Method":
@@ -42,8 +43,9 @@ class Method:
         if unknown:
             raise ConfigError(f"rl.methods.{name}: unknown switches {unknown}; known: {sorted(known)}")
         method = cls(name, **dict(cfg))
-        if method.alpha_tail < 0:
-            raise ConfigError(f"rl.methods.{name}.alpha_tail must be >= 0, got {method.alpha_tail}")
+        if method.alpha_tail < 0 or method.kl_beta < 0:
+            raise ConfigError(f"rl.methods.{name}: alpha_tail and kl_beta must be >= 0, got {method.alpha_tail} "
+                              f"and {method.kl_beta}")
         return method
 
 

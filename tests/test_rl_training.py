@@ -1,0 +1,96 @@
+"""Rule train_policy on the smoke results: a trained policy's files, and SIGKILL + resume."""
+
+from __future__ import annotations
+
+import os
+import shutil
+import signal
+import subprocess
+import time
+from pathlib import Path
+
+import pandas as pd
+import pytest
+
+from test_workflow import SNAKEMAKE, snakemake
+
+pytestmark = pytest.mark.slow
+
+TARGET = "results/rl/spo/seed_1/model.zip"
+CHECKPOINT = Path("results/rl/checkpoints/spo/seed_1/model.zip")
+TOTAL = 3584  # 7 rollouts of 4 x 128 steps, a checkpoint at each rollout start (config/smoke.yaml)
+
+
+@pytest.fixture(scope="module")
+def workdir(smoke_workdir, tmp_path_factory) -> Path:
+    """A copy of the smoke run (training adds files the other tests must not see)."""
+    copy = tmp_path_factory.mktemp("training") / "run"
+    shutil.copytree(smoke_workdir, copy, symlinks=True, ignore=shutil.ignore_patterns(".snakemake"))
+    (copy / "resume.yaml").write_text(f"rl:\n  train:\n    total_timesteps: {TOTAL}\n")
+    return copy
+
+
+def test_a_job_killed_mid_run_resumes_from_its_checkpoint(workdir):
+    args = [SNAKEMAKE, "--cores", "1", "--workflow-profile", "profiles/default", TARGET,
+            "--configfile", "config/smoke.yaml", "resume.yaml"]
+    env = {**os.environ, "PYTHONPATH": str(workdir / "src")}
+    job = subprocess.Popen(args, cwd=workdir, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                           start_new_session=True)
+    deadline = time.time() + 300
+    while not (workdir / CHECKPOINT).exists() and job.poll() is None and time.time() < deadline:
+        time.sleep(0.2)
+    assert (workdir / CHECKPOINT).exists(), "no checkpoint was written"
+    os.killpg(job.pid, signal.SIGKILL)
+    job.wait()
+    assert not (workdir / TARGET).exists()
+    snakemake(workdir, "--unlock", "--configfile", "config/smoke.yaml", "resume.yaml")
+    snakemake(workdir, TARGET, "--rerun-incomplete", "--configfile", "config/smoke.yaml", "resume.yaml")
+    log = (workdir / "logs/rl/train_policy/spo_seed_1.log").read_text()
+    assert "resumed from the checkpoint at" in log
+    resumed_at = int(log.split("resumed from the checkpoint at ")[1].split()[0])
+    assert 0 < resumed_at < TOTAL
+    progress = pd.read_csv(workdir / "results/rl/spo/seed_1/progress.csv")
+    steps = progress["time/total_timesteps"]
+    assert steps.is_monotonic_increasing and steps.max() == TOTAL
+    assert steps.min() <= resumed_at  # the segment before the kill is kept (its last row: the checkpoint's step)
+    assert {"train/kl_prior", "rollout/ep_rew_mean", "train/approx_kl"} <= set(progress.columns)
+    assert not (workdir / CHECKPOINT).parent.exists()  # removed once the job finished
+    for name in ("model.zip", "vecnormalize.pkl"):
+        assert (workdir / "results/rl/spo/seed_1" / name).stat().st_size > 0
+
+
+def test_the_trained_policy_loads_and_acts_in_the_env(workdir):
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    from ergorl.configfile import load_config
+    from ergorl.rl.build import make_vec_env
+    from ergorl.rl.kl_ppo import PriorKLPPO
+    from ergorl.rl.settings import EnvArtifacts
+
+    snakemake(workdir, "results/rl/proposed/seed_0/model.zip", "--configfile", "config/smoke.yaml")
+    config = load_config(workdir / "config/smoke.yaml")
+    folder = workdir / "results/rl/proposed/seed_0"
+    venv = VecNormalize.load(str(folder / "vecnormalize.pkl"),
+                             make_vec_env("proposed", 2, 0, config, EnvArtifacts.under(workdir)))
+    venv.training = False
+    model = PriorKLPPO.load(folder / "model.zip", env=venv, device="cpu")
+    assert model.num_timesteps == config["rl"]["train"]["total_timesteps"] and model.kl_beta == 0.2
+    obs = venv.reset()
+    actions, _ = model.predict(obs, deterministic=True)
+    assert actions.shape == (2, 28) and abs(actions).max() < 1.0  # near-zero initial residual, little training
+
+
+def test_an_uninterrupted_run_is_reproducible(workdir, tmp_path):
+    import torch
+
+    from ergorl.configfile import load_config
+    from ergorl.rl.settings import EnvArtifacts
+    from ergorl.rl.training import PolicyOutputs, train_policy
+
+    config = load_config(workdir / "config/smoke.yaml")
+    models = [train_policy(config, "ppo", 2, PolicyOutputs.under(tmp_path / str(k), "ppo", 2), EnvArtifacts.under(workdir))
+              for k in range(2)]
+    for a, b in zip(models[0].policy.state_dict().values(), models[1].policy.state_dict().values()):
+        torch.testing.assert_close(a, b, rtol=0, atol=0)
+    first, second = (pd.read_csv(tmp_path / str(k) / "rl/ppo/seed_2/progress.csv") for k in range(2))
+    assert first["rollout/ep_rew_mean"].equals(second["rollout/ep_rew_mean"])

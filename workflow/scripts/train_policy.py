@@ -1,0 +1,10 @@
+"""Rule train_policy: one method x seed, resumable from its checkpoint folder."""
+from pathlib import Path
+
+from ergorl.jobs import workflow_job
+from ergorl.rl.training import PolicyOutputs, train_policy
+
+with workflow_job(snakemake.log[0], snakemake.threads):
+    outputs = PolicyOutputs(Path(snakemake.output.model), Path(snakemake.output.normaliser),
+                            Path(snakemake.output.progress), Path(snakemake.params.checkpoints))
+    train_policy(snakemake.params.config, snakemake.wildcards.method, int(snakemake.wildcards.seed), outputs)
