@@ -120,7 +120,8 @@ def test_rules_declare_runtime_and_name_no_cluster():
         for block in re.split(r"\n\s*(?=rule \w+:)", text)[1:]:
             rule = re.match(r"rule (\w+):", block).group(1)
             resources = re.search(r"resources:\n((?:\s+\w+=.*\n)+)", block)
-            assert resources and re.search(r"^\s+runtime=\d+", resources.group(1), re.M), f"{smk.name}: {rule}"
+            # a number of minutes, or a constant the rule file computes from the config (e.g. the training budget)
+            assert resources and re.search(r"^\s+runtime=(\d+|[A-Z_]+)", resources.group(1), re.M), f"{smk.name}: {rule}"
 
 
 def test_the_profile_plans_the_smoke_workflow(tmp_path):

@@ -24,6 +24,8 @@ rule observation_stats:
 
 
 METHODS = list(config["rl"]["methods"])
+# minutes per training job: ~600 env steps/s with two jobs on 2 cores (scripts/probe_learning.py), x2 margin, at least 5
+TRAIN_MINUTES = max(5, int(2 * config["rl"]["train"]["total_timesteps"] / 600 / 60) + 1)
 
 
 rule train_policy:
@@ -52,7 +54,6 @@ rule train_policy:
     threads: 1
     resources:
         mem_mb=4000,
-        # minutes: ~600 env steps/s per job with two jobs on 2 cores (scripts/probe_learning.py), x2 margin
-        runtime=lambda wildcards: max(5, int(2 * config["rl"]["train"]["total_timesteps"] / 600 / 60) + 1),
+        runtime=TRAIN_MINUTES,  # from rl.train.total_timesteps (above)
     script:
         "../scripts/train_policy.py"
