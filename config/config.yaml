@@ -167,7 +167,7 @@ rl:                          # the correction environment and the trained method
     no_subject: {risk: true, alpha_tail: 1.0, subject: false, kl_beta: 0.2}   # proposed without subject descriptors
   seeds: 5                   # training seeds per method
   train:                     # rule train_policy (PriorKLPPO; paper hyperparameters)
-    total_timesteps: 300000  # per method x seed; ~5-10 min per job with two on 2 cores (est. from the probes: 500-1000 steps/s)
+    total_timesteps: 300000  # per method x seed; 4 min per job with two at once on 2 cores (measured: 243-246 s)
     n_envs: 8
     n_steps: 512             # 8 x 512 = 4096 env steps per update
     batch_size: 256

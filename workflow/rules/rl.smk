@@ -24,8 +24,9 @@ rule observation_stats:
 
 
 METHODS = list(config["rl"]["methods"])
-# minutes per training job: ~600 env steps/s with two jobs on 2 cores (scripts/probe_learning.py), x2 margin, at least 5
-TRAIN_MINUTES = max(5, int(2 * config["rl"]["train"]["total_timesteps"] / 600 / 60) + 1)
+# minutes per training job: 1230 env steps/s measured with two jobs on 2 cores (benchmarks/rl/train_policy/:
+# 243-246 s for 300k steps on the default config), x3 margin, at least 5
+TRAIN_MINUTES = max(5, int(3 * config["rl"]["train"]["total_timesteps"] / 1230 / 60) + 1)
 
 
 rule train_policy:
