@@ -10,7 +10,6 @@ which frame. A chosen scene index reproduces the RTO baseline's scene of the sam
 
 from __future__ import annotations
 
-import logging
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -23,8 +22,6 @@ from ergorl.errors import ConfigError, DataFormatError
 from ergorl.sim.rollouts import rto_scene
 from ergorl.sim.scenes import Scene, SceneSettings, sample_scene
 from ergorl.sim.tables import HAND_BODIES, KEY_SITE_INDEX
-
-log = logging.getLogger(__name__)
 
 REFERENCE_KEYS = ("qpos", "qvel", "key_positions", "static_support", "phase_index")
 CATEGORY_SCENES = ("corridor_corner", "low_clearance", "target_region")

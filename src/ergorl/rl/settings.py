@@ -1,8 +1,10 @@
-"""The RL stage's config (``rl.env``, ``rl.reward``, ``rl.curriculum``, ``rl.methods``) as records.
+"""The RL stage's config (``rl.env``, ``rl.reward``, ``rl.curriculum``, ``rl.methods``) as records
+(``rl.train`` is :class:`ergorl.rl.training.TrainSettings`).
 
 Methods are switches, not code branches: a :class:`Method` says whether the risk term is in the
-reward, its tail weight ``alpha_tail`` and whether the subject descriptors are observed; the
-environment reads only these fields (``config/README.md`` lists them; a user adds an ablation by
+reward, its tail weight ``alpha_tail``, whether the subject descriptors are observed and the
+weight ``kl_beta`` of the prior KL in training; the environment and the trainer read only these
+fields (``config/README.md`` lists them; a user adds an ablation by
 adding an entry to ``rl.methods``).
 """
 

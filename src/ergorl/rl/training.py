@@ -28,7 +28,6 @@ from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import Any
 
-import numpy as np
 import pandas as pd
 import torch
 from stable_baselines3.common.callbacks import BaseCallback, CallbackList
@@ -189,5 +188,3 @@ def _join_progress(folder: Path, out: Path) -> None:
     if "time/total_timesteps" in table:
         table = table.sort_values("time/total_timesteps", kind="stable").drop_duplicates("time/total_timesteps", keep="last")
     table.to_csv(out, index=False)
-    if not np.all(np.isfinite(table.select_dtypes("number").to_numpy(dtype=float, na_value=0.0))):
-        log.warning("progress.csv holds non-finite values")
