@@ -16,6 +16,7 @@ include: "workflow/rules/data.smk"
 include: "workflow/rules/body.smk"
 include: "workflow/rules/sim.smk"
 include: "workflow/rules/risk.smk"
+include: "workflow/rules/prior.smk"
 include: "workflow/rules/rl.smk"
 include: "workflow/rules/report.smk"
 
@@ -32,3 +33,5 @@ rule all:
         rules.evaluate_risk.output.report,
         rules.risk_calibration_figure.output.figure,
         rules.observation_stats.output.stats,
+        rules.evaluate_prior.output.report,
+        rules.prior_figure.output.figure,

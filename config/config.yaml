@@ -127,6 +127,35 @@ risk:                        # rule-based risk, diffusion teacher, calibration, 
     teacher_samples: 64      # samples per held-out window for the teacher's own (mu, rho)
     timing_repeats: 20
 
+prior:                       # motion diffusion prior: next joint target | 32 realised frames (README, "Motion prior")
+  hidden: 256                # denoiser MLP width
+  layers: 3
+  cond_hidden: 256           # history encoder width
+  diffusion_steps: 100       # DDPM training steps (cosine schedule)
+  ddim_steps: 10             # deterministic DDIM steps when sampling
+  epochs: 20
+  batch_size: 512
+  lr: 0.001
+  weight_decay: 0.0001
+  rto_episodes: true         # also train on the RTO episodes' realised histories (off-reference, tracking lag)
+  pair_stride: 2             # keep every 2nd (history, target) pair (neighbours are near-duplicates)
+  augment:                   # drawn afresh per minibatch
+    offset_rad: 0.05         # constant joint offset on history and target
+    jitter_rad: 0.005        # per-frame jitter on the history only
+  head:                      # Gaussian head distilled from diffusion samples (what PPO's KL uses)
+    hidden: 256
+    layers: 2
+    histories: 10000         # training histories distilled
+    samples: 16              # K DDIM samples per history
+    epochs: 30
+    sigma_floor_rad: 0.003   # std floor of the head's Gaussian
+  eval:
+    samples: 32              # DDIM samples per held-out pair
+    max_pairs: 4000          # held-out pairs evaluated (a seeded subset)
+    figure_clips: 3
+    figure_steps: 30         # frames of each autoregressive continuation
+    figure_start: 60
+
 rl:                          # the correction environment and the trained methods (README, "RL environment")
   env:
     residual_bound_rad:      # bound_j of a = bound_j * tanh(u), per joint group (rad)
@@ -180,5 +209,8 @@ rl:                          # the correction environment and the trained method
     log_std_init: -2.5       # initial exploration: u std 0.08 (about 0.012 rad of residual)
     net_arch: [256, 256]     # actor and critic MLPs after the history encoder
     frame_features: 8        # history encoder: features per history frame
-    prior_std: 0.082         # the demonstration prior N(0, prior_std^2) in u (until the diffusion prior)
+    prior: diffusion         # KL target: diffusion (the motion prior's head in u) | demonstration (N(0, prior_std^2) in u)
+    prior_std: 0.082         # std of the demonstration prior
+    prior_u_std_floor: 0.05  # std floor of the diffusion prior in u
+    prior_samples: 16        # draws of the head's Gaussian pushed into u per step (antithetic)
     checkpoint_every: 5      # rollouts between checkpoints

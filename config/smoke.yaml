@@ -31,3 +31,19 @@ rl:
     n_epochs: 2
     net_arch: [32, 32]
     checkpoint_every: 1
+prior:
+  hidden: 128
+  cond_hidden: 128
+  diffusion_steps: 50
+  epochs: 40
+  pair_stride: 1
+  head:
+    hidden: 64
+    histories: 1000
+    samples: 8
+    epochs: 10
+  eval:
+    samples: 16
+    max_pairs: 600
+    figure_clips: 2
+    figure_steps: 10

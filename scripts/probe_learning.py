@@ -57,6 +57,23 @@ def summary(table) -> dict:
             "task": round(float(table.task.mean()), 4)}
 
 
+def _hard_clip_artifacts(artifacts: EnvArtifacts, categories: tuple[str, ...], out: Path) -> EnvArtifacts:
+    """The artifacts with a retarget index cut to the training clips of ``categories`` where an RTO
+    episode (results/rto/rollouts.parquet) failed; written next to ``out``."""
+    import dataclasses
+
+    import pandas as pd
+
+    rto = pd.read_parquet("results/rto/rollouts.parquet")
+    failed = set(rto[(rto.split == "train") & rto.category.isin(categories) & ~rto.success].clip_id)
+    index = pd.read_parquet(artifacts.retarget_index)
+    hard = index[index.clip_id.isin(failed)]
+    path = out.with_suffix(".hard_index.parquet")
+    hard.to_parquet(path)
+    log.info("hard clips: %d training clips where RTO failed in at least one scene", len(hard))
+    return dataclasses.replace(artifacts, retarget_index=path)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--config", default="config/config.yaml")
@@ -83,6 +100,12 @@ def main() -> None:
     parser.add_argument("--env", action="append", default=[], help="rl.env KEY=VALUE")
     parser.add_argument("--reward", action="append", default=[], help="rl.reward KEY=VALUE")
     parser.add_argument("--set", action="append", default=[], help="any config KEY=VALUE (dotted key, YAML value)")
+    parser.add_argument("--hard-clips", action="store_true",
+                        help="train and evaluate on the training clips where RTO failed in any of its scenes "
+                             "(results/rto), evaluated on new scene indices (--eval-scene-offset on)")
+    parser.add_argument("--eval-scene-offset", type=int, default=3, help="first RTO scene index of the evaluation episodes")
+    parser.add_argument("--prior", choices=("demonstration", "diffusion"), default="demonstration",
+                        help="KL target: N(0, prior_std) in u, or the motion prior (results/prior/prior.pt) in u")
     parser.add_argument("--out", required=True)
     args = parser.parse_args()
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(message)s")
@@ -96,20 +119,31 @@ def main() -> None:
         _set(config, *item.split("=", 1))
     categories = tuple(args.categories.split(","))
     cfg = EnvConfig.of(config)
-    eval_library = make_library(cfg, EnvArtifacts.under(), split=args.eval_split, categories=categories)
+    artifacts = EnvArtifacts.under()
+    first_scene = 0
+    if args.hard_clips:
+        artifacts, first_scene = _hard_clip_artifacts(artifacts, categories, Path(args.out)), args.eval_scene_offset
+        args.eval_split = "train"
+    eval_library = make_library(cfg, artifacts, split=args.eval_split, categories=categories)
     episodes = [{"clip_id": c, "scene_index": k, "start_frame": 0} for c in eval_library.clip_ids
-                for k in range(args.eval_scenes)]
+                for k in range(first_scene, first_scene + args.eval_scenes)]
     t0 = time.perf_counter()
     rto = summary(evaluate(config, args.method, zero_policy, episodes, eval_library))
-    train_library = make_library(cfg, EnvArtifacts.under(), split="train", categories=categories)
+    train_library = make_library(cfg, artifacts, split="train", categories=categories)
     train_clips = np.random.default_rng(0).permutation(len(train_library))[: args.eval_train_clips]
     train_episodes = [{"clip_id": train_library.clip_ids[i], "scene_index": 0, "start_frame": 0} for i in sorted(train_clips)]
     rto_train = summary(evaluate(config, args.method, zero_policy, train_episodes, train_library)) if train_episodes else {}
     log.info("RTO on %d episodes: %s (%.0f s)", len(episodes), rto, time.perf_counter() - t0)
 
-    venv = VecNormalize(make_vec_env(args.method, args.n_envs, args.seed, config, categories=categories),
+    venv = VecNormalize(make_vec_env(args.method, args.n_envs, args.seed, config, artifacts, library=train_library),
                         norm_obs=False, norm_reward=True, clip_reward=1e6, gamma=0.99)
-    model = PriorKLPPO("MlpPolicy", venv, kl_beta=args.kl_beta,
+    prior = None
+    if args.prior == "diffusion":
+        from ergorl.rl.prior_kl import load_action_space_prior
+
+        prior = load_action_space_prior("results/prior/prior.pt", artifacts.observation_stats, cfg.env,
+                                        cfg.method(args.method), config["rl"]["train"]["prior_u_std_floor"])
+    model = PriorKLPPO("MlpPolicy", venv, kl_beta=args.kl_beta, prior=prior,
                        prior_std=args.prior_std or float(np.exp(args.log_std_init)), n_steps=args.n_steps, batch_size=256, n_epochs=10, learning_rate=args.lr, gamma=0.99,
                 gae_lambda=0.95, clip_range=0.2, target_kl=args.target_kl, seed=args.seed, verbose=0,
                 use_sde=args.sde_sample_freq > 0, sde_sample_freq=args.sde_sample_freq,

@@ -55,3 +55,21 @@ rule risk_calibration_figure:
         runtime=5,  # minutes: a few seconds on the smoke config (no benchmark: light rule)
     script:
         "../scripts/risk_calibration_figure.py"
+
+
+rule prior_figure:
+    """Sampled vs true continuations of held-out clips and the prior's held-out error against its baselines."""
+    input:
+        arrays=rules.evaluate_prior.output.arrays,
+        report=rules.evaluate_prior.output.report,
+        code=code_inputs("prior_figure"),
+    output:
+        figure="results/figures/prior_continuations.png",
+    log:
+        "logs/report/prior_figure.log",
+    threads: 1
+    resources:
+        mem_mb=1000,
+        runtime=5,  # minutes: a few seconds (no benchmark: light rule)
+    script:
+        "../scripts/prior_figure.py"

@@ -37,6 +37,7 @@ rule train_policy:
         humanoids=rules.humanoids.output.models,
         stats=rules.observation_stats.output.stats,
         student=rules.distill_student.output.student,
+        prior=rules.train_prior.output.prior if config["rl"]["train"]["prior"] == "diffusion" else [],
         code=code_inputs("train_policy"),
     output:
         model="results/rl/{method}/seed_{seed}/model.zip",

@@ -317,6 +317,53 @@ properties:
           log_std_init: {type: number, default: -2.5}
           net_arch: {type: array, items: {type: integer, minimum: 1}, minItems: 1, default: [256, 256]}
           frame_features: {type: integer, minimum: 1, default: 8}
+          prior: {enum: [diffusion, demonstration], default: diffusion}
           prior_std: {type: number, exclusiveMinimum: 0, default: 0.082}
+          prior_u_std_floor: {type: number, exclusiveMinimum: 0, default: 0.05}
+          prior_samples: {type: integer, minimum: 2, multipleOf: 2, default: 16}
           checkpoint_every: {type: integer, minimum: 1, default: 5}
+  prior:
+    type: object
+    additionalProperties: false
+    default: {}
+    properties:
+      hidden: {type: integer, minimum: 1, default: 256}
+      layers: {type: integer, minimum: 1, default: 3}
+      cond_hidden: {type: integer, minimum: 1, default: 256}
+      diffusion_steps: {type: integer, minimum: 2, default: 100}
+      ddim_steps: {type: integer, minimum: 1, default: 10}
+      epochs: {type: integer, minimum: 1, default: 20}
+      batch_size: {type: integer, minimum: 1, default: 512}
+      lr: {type: number, exclusiveMinimum: 0, default: 0.001}
+      weight_decay: {type: number, minimum: 0, default: 0.0001}
+      rto_episodes: {type: boolean, default: true}
+      pair_stride: {type: integer, minimum: 1, default: 2}
+      augment:
+        type: object
+        additionalProperties: false
+        default: {}
+        properties:
+          offset_rad: {type: number, minimum: 0, default: 0.05}
+          jitter_rad: {type: number, minimum: 0, default: 0.005}
+      head:
+        type: object
+        additionalProperties: false
+        default: {}
+        properties:
+          hidden: {type: integer, minimum: 1, default: 256}
+          layers: {type: integer, minimum: 1, default: 2}
+          histories: {type: integer, minimum: 1, default: 10000}
+          samples: {type: integer, minimum: 2, default: 16}
+          epochs: {type: integer, minimum: 1, default: 30}
+          sigma_floor_rad: {type: number, exclusiveMinimum: 0, default: 0.003}
+      eval:
+        type: object
+        additionalProperties: false
+        default: {}
+        properties:
+          samples: {type: integer, minimum: 2, default: 32}
+          max_pairs: {type: integer, minimum: 1, default: 4000}
+          figure_clips: {type: integer, minimum: 1, default: 3}
+          figure_steps: {type: integer, minimum: 1, default: 30}
+          figure_start: {type: integer, minimum: 0, default: 60}
 required: [selection]

@@ -6,8 +6,13 @@ Gaussians over the pre-squash action u (the residual is ``bound * tanh(u)``; KL 
 under the same bijection on both sides, so the closed form in u-space is exact). The prior is
 ``prior(observations) -> (mean, std)`` tensors; by default ``N(0, prior_std^2)`` per dimension:
 the demonstration itself (zero residual), which holds the policy mean near RTO unless the
-advantages consistently say otherwise. Logged as ``train/kl_prior``. ``kl_beta = 0`` is plain PPO.
-The motion-diffusion prior of the next stage plugs in as ``prior``.
+advantages consistently say otherwise; the motion-diffusion prior in action space
+(:class:`~ergorl.rl.prior_kl.ActionSpacePrior`) plugs in as ``prior``. Logged as
+``train/kl_prior``. ``kl_beta = 0`` is plain PPO (bit-identical: tested).
+
+The prior does not depend on the policy: its (mean, std) for every stored step is computed once
+per rollout, right after collection, and kept in a
+:class:`~ergorl.rl.prior_kl.PriorRolloutBuffer`; the epochs read it from there.
 
 Saving and loading work as for any SB3 model; a custom ``prior`` callable is not saved: pass it
 back with ``PriorKLPPO.load(path, prior=...)``.
@@ -21,8 +26,13 @@ from typing import Any
 import numpy as np
 import torch as th
 from stable_baselines3 import PPO
+from stable_baselines3.common.buffers import RolloutBuffer
+from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.utils import explained_variance
+from stable_baselines3.common.vec_env import VecEnv
 from torch.nn import functional as F
+
+from ergorl.rl.prior_kl import PriorRolloutBuffer
 
 Prior = Callable[[th.Tensor], tuple[th.Tensor, th.Tensor]]
 
@@ -37,16 +47,37 @@ class PriorKLPPO(PPO):
         self.kl_beta = kl_beta
         self.prior_std = prior_std
         self.prior = prior
+        kwargs.setdefault("rollout_buffer_class", PriorRolloutBuffer)
+        if not issubclass(kwargs["rollout_buffer_class"], PriorRolloutBuffer):
+            raise ValueError("PriorKLPPO needs a PriorRolloutBuffer (or a subclass) as rollout_buffer_class")
         super().__init__(*args, **kwargs)
 
     def _excluded_save_params(self) -> list[str]:
         return [*super()._excluded_save_params(), "prior"]
 
     def prior_distribution(self, observations: th.Tensor, like: th.Tensor) -> tuple[th.Tensor, th.Tensor]:
-        """(mean, std) of the prior for a minibatch (``like``: a tensor of the action's shape)."""
+        """(mean, std) of the prior for a batch (``like``: a tensor of the action's shape)."""
         if self.prior is not None:
             return self.prior(observations)
         return th.zeros_like(like), th.full_like(like, self.prior_std)
+
+    def collect_rollouts(self, env: VecEnv, callback: BaseCallback, rollout_buffer: RolloutBuffer,
+                         n_rollout_steps: int) -> bool:
+        """SB3's collection, then the prior of every stored step, once (chunks of 4096)."""
+        complete = super().collect_rollouts(env, callback, rollout_buffer, n_rollout_steps)
+        if complete:
+            assert isinstance(rollout_buffer, PriorRolloutBuffer)
+            obs = rollout_buffer.observations.reshape(-1, *rollout_buffer.obs_shape)
+            means, stds = [], []
+            with th.no_grad():
+                for i in range(0, len(obs), 4096):
+                    chunk = th.as_tensor(obs[i:i + 4096], device=self.device)
+                    mean, std = self.prior_distribution(chunk, th.zeros(len(chunk), rollout_buffer.action_dim))
+                    means.append(mean.cpu().numpy())
+                    stds.append(std.cpu().numpy())
+            shape = (rollout_buffer.buffer_size, rollout_buffer.n_envs, rollout_buffer.action_dim)
+            rollout_buffer.set_prior(np.concatenate(means).reshape(shape), np.concatenate(stds).reshape(shape))
+        return complete
 
     def train(self) -> None:
         """One PPO update (SB3 2.x ``PPO.train``) with the prior KL added to the loss."""
@@ -79,7 +110,7 @@ class PriorKLPPO(PPO):
                 entropy_loss = -th.mean(-log_prob) if entropy is None else -th.mean(entropy)
                 entropy_losses.append(entropy_loss.item())
                 mean, std = distribution.mean, distribution.stddev
-                prior_mean, prior_std = self.prior_distribution(rollout_data.observations, mean)
+                prior_mean, prior_std = rollout_data.prior_mean, rollout_data.prior_std
                 kl_prior = (th.log(prior_std / std) + (std ** 2 + (mean - prior_mean) ** 2) / (2 * prior_std ** 2)
                             - 0.5).sum(dim=1).mean()
                 kl_priors.append(kl_prior.item())

@@ -1,8 +1,9 @@
 """Training one policy (one method x seed) as a resumable job: rule ``train_policy``.
 
 The algorithm is :class:`~ergorl.rl.kl_ppo.PriorKLPPO` (SB3 PPO + the method's ``kl_beta`` x KL
-to the prior; until the motion-diffusion prior exists, the prior is the demonstration,
-N(0, ``rl.train.prior_std``^2) in u) on :func:`~ergorl.rl.build.make_vec_env`'s batched env,
+to the prior: with ``rl.train.prior: diffusion`` the motion prior's Gaussian head in u,
+:class:`~ergorl.rl.prior_kl.ActionSpacePrior`; with ``demonstration``, N(0, ``rl.train.prior_std``^2)
+in u) on :func:`~ergorl.rl.build.make_vec_env`'s batched env,
 inside ``VecNormalize`` on the reward only (the env normalises its observations; ``clip_reward``
 so large that P_term is never clipped away). The curriculum is pushed at every rollout start.
 
@@ -39,6 +40,7 @@ from ergorl.rl.build import make_vec_env
 from ergorl.rl.callbacks import CurriculumCallback
 from ergorl.rl.kl_ppo import PriorKLPPO
 from ergorl.rl.policy import policy_kwargs
+from ergorl.rl.prior_kl import load_action_space_prior
 from ergorl.rl.settings import EnvArtifacts, EnvConfig
 
 log = logging.getLogger(__name__)
@@ -63,7 +65,10 @@ class TrainSettings:
     log_std_init: float = -2.5
     net_arch: tuple[int, ...] = (256, 256)
     frame_features: int = 8
+    prior: str = "diffusion"  # or "demonstration"
     prior_std: float = 0.082
+    prior_u_std_floor: float = 0.05
+    prior_samples: int = 16
     checkpoint_every: int = 5  # rollouts
 
     @classmethod
@@ -74,6 +79,8 @@ class TrainSettings:
             raise ConfigError(f"rl.train: unknown keys {unknown}; known: {sorted(known)}")
         values = {k: tuple(v) if isinstance(v, list) else v for k, v in cfg.items()}
         settings = cls(**values)
+        if settings.prior not in ("diffusion", "demonstration"):
+            raise ConfigError(f"rl.train.prior must be 'diffusion' or 'demonstration', got {settings.prior!r}")
         if (settings.n_envs * settings.n_steps) % settings.batch_size:
             raise ConfigError(f"rl.train.batch_size {settings.batch_size} must divide n_envs x n_steps "
                               f"= {settings.n_envs * settings.n_steps}")
@@ -132,18 +139,26 @@ def save_checkpoint(model: PriorKLPPO, folder: Path) -> None:
 
 
 def train_policy(config: Mapping[str, Any], method: str, seed: int, outputs: PolicyOutputs,
-                 artifacts: EnvArtifacts | None = None) -> PriorKLPPO:
-    """Train (or resume training) ``method`` with ``seed`` to ``rl.train.total_timesteps``."""
+                 artifacts: EnvArtifacts | None = None, prior_path: str | Path | None = None) -> PriorKLPPO:
+    """Train (or resume training) ``method`` with ``seed`` to ``rl.train.total_timesteps``;
+    ``prior_path``: the motion prior (``results/prior/prior.pt``), needed with ``rl.train.prior: diffusion``."""
     settings = TrainSettings.from_config(config["rl"]["train"])
     cfg = EnvConfig.of(config)
     switches = cfg.method(method)
     artifacts = artifacts or EnvArtifacts.under()
     torch.set_num_threads(1)
+    prior = None
+    if settings.prior == "diffusion":
+        if prior_path is None:
+            raise ConfigError("rl.train.prior is 'diffusion' but no motion prior file was given "
+                              "(run the train_prior rule, or set rl.train.prior: demonstration)")
+        prior = load_action_space_prior(prior_path, artifacts.observation_stats, cfg.env, switches,
+                                        settings.prior_u_std_floor, settings.prior_samples, seed)
     folder = outputs.checkpoints
     checkpoint = folder / MODEL_FILE
     resumed_at = 0
     if checkpoint.exists() and (folder / NORMALISER_FILE).exists():
-        model = PriorKLPPO.load(checkpoint, device="cpu")
+        model = PriorKLPPO.load(checkpoint, device="cpu", prior=prior)
         resumed_at = model.num_timesteps
         venv = make_vec_env(method, settings.n_envs, seed + resumed_at, config, artifacts)
         venv = VecNormalize.load(str(folder / NORMALISER_FILE), venv)
@@ -153,7 +168,8 @@ def train_policy(config: Mapping[str, Any], method: str, seed: int, outputs: Pol
         venv = VecNormalize(make_vec_env(method, settings.n_envs, seed, config, artifacts), norm_obs=False,
                             norm_reward=True, clip_reward=1e6, gamma=settings.gamma)
         model = PriorKLPPO(
-            "MlpPolicy", venv, kl_beta=switches.kl_beta, prior_std=settings.prior_std, n_steps=settings.n_steps,
+            "MlpPolicy", venv, kl_beta=switches.kl_beta, prior_std=settings.prior_std, prior=prior,
+            n_steps=settings.n_steps,
             batch_size=settings.batch_size, n_epochs=settings.n_epochs, learning_rate=settings.learning_rate,
             gamma=settings.gamma, gae_lambda=settings.gae_lambda, clip_range=settings.clip_range,
             target_kl=settings.target_kl, seed=seed, device="cpu", verbose=0,

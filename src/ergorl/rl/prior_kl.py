@@ -1,0 +1,140 @@
+"""The motion prior in the policy's action space, and the rollout buffer that stores it.
+
+:class:`ActionSpacePrior` turns the diffusion prior's Gaussian head (``results/prior/prior.pt``,
+a Gaussian over the next joint target q given the realised history) into a diagonal Gaussian over
+the policy's pre-squash action u, read from the env's own (normalised) observations:
+
+* history: the observation's history block, denormalised with the observation statistics; per
+  frame the pelvis height and the 28 hinge angles (the prior's frame);
+* reference target r = current hinge angles + the snippet's first offset (hinge targets minus
+  current angles, one frame ahead: the frame the env adds the residual to);
+* previous applied residual p = the residual block x bound.
+
+A target q is reached by the applied residual a = q - r, which the env's low-pass filter
+(``f = rl.env.residual_filter``) produces from the new residual n = (a - f p) / (1 - f), which
+the policy sets as n = bound * tanh(u). So u = atanh(n / bound), clipped to the action Box. The
+Gaussian in u is moment-matched to ``samples`` fixed draws of the head's Gaussian in q pushed
+through that map (antithetic standard-normal draws, seeded: deterministic), its std floored at
+``u_std_floor``. The KL of :class:`~ergorl.rl.kl_ppo.PriorKLPPO` to it is then the closed form
+between two diagonal Gaussians in u (exact for this u-space prior; KL is invariant under the
+tanh squashing both sides share).
+
+:class:`PriorRolloutBuffer` holds the prior's mean and std per stored step: the prior does not
+depend on the policy, so it is computed once per rollout (after collection), never per epoch.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Generator
+from pathlib import Path
+from typing import NamedTuple
+
+import numpy as np
+import torch as th
+from stable_baselines3.common.buffers import RolloutBuffer
+from stable_baselines3.common.vec_env import VecNormalize
+
+from ergorl.prior.data import N_JOINTS
+from ergorl.prior.model import MotionPrior, PriorSpec, load_prior
+from ergorl.rl.observation import ObservationStats, layout_slices, observation_layout
+from ergorl.rl.settings import EnvSettings, Method
+from ergorl.rl.state import COMPACT_FRAME_SIZE
+
+HINGES_IN_FRAME = slice(COMPACT_FRAME_SIZE - N_JOINTS, COMPACT_FRAME_SIZE)  # compact frame: ..., the 28 hinges last
+
+
+class ActionSpacePrior:
+    """``prior(observations) -> (mean_u, std_u)`` for normalised observations (B, dim) of one
+    method's layout (see the module docstring)."""
+
+    def __init__(self, prior: MotionPrior, stats: ObservationStats, settings: EnvSettings, method: Method,
+                 u_std_floor: float = 0.05, samples: int = 16, seed: int = 0) -> None:
+        if samples < 2 or samples % 2:
+            raise ValueError(f"samples must be an even number >= 2 (antithetic draws), got {samples}")
+        if not 0.0 <= settings.residual_filter < 1.0:
+            raise ValueError(f"rl.env.residual_filter must be in [0, 1), got {settings.residual_filter}")
+        PriorSpec(history_frames=settings.history_frames).require(prior.spec, "the motion prior")
+        layout = observation_layout(settings, method.subject)
+        self.stats = stats.select(layout)
+        slices = layout_slices(layout)
+        self.history, self.snippet, self.residual = slices["history"], slices["snippet"], slices["residual"]
+        self.mean = th.as_tensor(self.stats.mean, dtype=th.float32)
+        self.std = th.as_tensor(self.stats.std, dtype=th.float32)
+        self.prior, self.settings = prior, settings
+        self.bounds = th.as_tensor(settings.bounds(), dtype=th.float32)
+        self.filter = float(settings.residual_filter)
+        self.x_max = float(np.tanh(settings.action_clip))
+        self.u_std_floor = float(u_std_floor)
+        z = th.randn(samples // 2, N_JOINTS, generator=th.Generator().manual_seed(seed))
+        self.draws = th.cat([z, -z])  # (K, 28), mean exactly 0
+
+    def parts(self, observations: th.Tensor) -> tuple[th.Tensor, th.Tensor, th.Tensor]:
+        """(prior histories (B, H, 29), reference targets (B, 28), previous applied residuals (B, 28))."""
+        obs = observations.float()
+        raw_history = (obs[:, self.history] * self.std[self.history] + self.mean[self.history]).reshape(
+            len(obs), self.settings.history_frames, COMPACT_FRAME_SIZE)
+        history = th.cat([raw_history[..., :1], raw_history[..., HINGES_IN_FRAME]], dim=-1)
+        snippet = obs[:, self.snippet] * self.std[self.snippet] + self.mean[self.snippet]
+        reference = history[:, -1, 1:] + snippet[:, :N_JOINTS]
+        previous = obs[:, self.residual] * self.bounds
+        return history, reference, previous
+
+    def to_u(self, target: th.Tensor, reference: th.Tensor, previous: th.Tensor) -> th.Tensor:
+        """The action u (..., 28) that makes the env apply joint target ``target`` (rad)."""
+        applied = target - reference
+        new = (applied - self.filter * previous) / (1.0 - self.filter)
+        return th.atanh((new / self.bounds).clamp(-self.x_max, self.x_max))
+
+    @th.no_grad()
+    def __call__(self, observations: th.Tensor) -> tuple[th.Tensor, th.Tensor]:
+        history, reference, previous = self.parts(observations)
+        mean_q, std_q = self.prior.gaussian(history)
+        u = self.to_u(mean_q[:, None] + std_q[:, None] * self.draws, reference[:, None], previous[:, None])
+        return u.mean(1), th.sqrt(u.var(1, correction=0) + self.u_std_floor ** 2)
+
+
+def load_action_space_prior(prior_path: str | Path, stats_path: str | Path, settings: EnvSettings, method: Method,
+                            u_std_floor: float = 0.05, samples: int = 16, seed: int = 0) -> ActionSpacePrior:
+    """:class:`ActionSpacePrior` from the workflow's prior and observation statistics files."""
+    return ActionSpacePrior(load_prior(prior_path, PriorSpec(history_frames=settings.history_frames)),
+                            ObservationStats.load(stats_path), settings, method, u_std_floor, samples, seed)
+
+
+class PriorRolloutSamples(NamedTuple):
+    observations: th.Tensor
+    actions: th.Tensor
+    old_values: th.Tensor
+    old_log_prob: th.Tensor
+    advantages: th.Tensor
+    returns: th.Tensor
+    prior_mean: th.Tensor
+    prior_std: th.Tensor
+
+
+class PriorRolloutBuffer(RolloutBuffer):
+    """SB3's rollout buffer with the prior's (mean, std) per step (filled by :meth:`set_prior`)."""
+
+    def reset(self) -> None:
+        self.prior_mean = np.zeros((self.buffer_size, self.n_envs, self.action_dim), dtype=np.float32)
+        self.prior_std = np.ones((self.buffer_size, self.n_envs, self.action_dim), dtype=np.float32)
+        super().reset()
+
+    def set_prior(self, mean: np.ndarray, std: np.ndarray) -> None:
+        """Store the prior of every step (arrays (buffer_size, n_envs, action_dim)), before :meth:`get`."""
+        if self.generator_ready:
+            raise RuntimeError("set_prior after get(): the buffer is already flattened")
+        self.prior_mean[...] = mean
+        self.prior_std[...] = std
+
+    def get(self, batch_size: int | None = None) -> Generator[PriorRolloutSamples, None, None]:
+        if not self.generator_ready:
+            self.prior_mean = self.swap_and_flatten(self.prior_mean)
+            self.prior_std = self.swap_and_flatten(self.prior_std)
+        yield from super().get(batch_size)  # type: ignore[misc]
+
+    def _get_samples(self, batch_inds: np.ndarray, env: VecNormalize | None = None) -> PriorRolloutSamples:
+        data = (self.observations[batch_inds], self.actions[batch_inds], self.values[batch_inds].flatten(),
+                self.log_probs[batch_inds].flatten(), self.advantages[batch_inds].flatten(),
+                self.returns[batch_inds].flatten(), self.prior_mean[batch_inds], self.prior_std[batch_inds])
+        return PriorRolloutSamples(*tuple(map(self.to_torch, data)))
+
