@@ -35,3 +35,4 @@ rule all:
         rules.observation_stats.output.stats,
         rules.evaluate_prior.output.report,
         rules.prior_figure.output.figure,
+        policies(),

@@ -209,7 +209,7 @@ rl:                          # the correction environment and the trained method
     log_std_init: -2.5       # initial exploration: u std 0.08 (about 0.012 rad of residual)
     net_arch: [256, 256]     # actor and critic MLPs after the history encoder
     frame_features: 8        # history encoder: features per history frame
-    prior: diffusion         # KL target: diffusion (the motion prior's head in u) | demonstration (N(0, prior_std^2) in u)
+    prior: product           # KL target: product (motion prior x demonstration) | diffusion (the motion prior alone) | demonstration (N(0, prior_std^2))
     prior_std: 0.082         # std of the demonstration prior
     prior_u_std_floor: 0.05  # std floor of the diffusion prior in u
     prior_samples: 16        # draws of the head's Gaussian pushed into u per step (antithetic)

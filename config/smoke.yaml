@@ -23,6 +23,7 @@ risk:
     teacher_samples: 32
     timing_repeats: 5
 rl:
+  seeds: 2
   train:
     total_timesteps: 1536
     n_envs: 4

@@ -46,15 +46,44 @@ def _set(config: dict, dotted: str, value: str) -> None:
     node[keys[-1]] = yaml.safe_load(value)
 
 
+class PriorLikelihood:
+    """Wraps a policy and averages the NLL (nats per joint) of its actions under the motion
+    prior in u (commanded targets, no demonstration factor): how natural the corrections are."""
+
+    def __init__(self, policy, prior) -> None:
+        self.policy, self.prior, self.total, self.count = policy, prior, 0.0, 0
+
+    def __call__(self, obs):
+        u = np.clip(self.policy(obs), -3.0, 3.0)
+        mean, std = self.prior(torch.as_tensor(obs))
+        z = (torch.as_tensor(u, dtype=torch.float32) - mean) / std
+        self.total += float((0.5 * z ** 2 + torch.log(std) + 0.9189385).mean()) * len(obs)
+        self.count += len(obs)
+        return u
+
+
+NATURAL = {}  # the motion prior in u for the likelihood metric, loaded on first use
+
+
 def evaluate(config: dict, method: str, policy, episodes: list[dict], library, n_parallel: int = 16):
-    return run_episodes(make_batch(method, n_parallel, config, library=library), policy, episodes)
+    if "prior" not in NATURAL and Path("results/prior/prior.pt").exists():
+        from ergorl.rl.prior_kl import load_action_space_prior
+
+        cfg = EnvConfig.of(config)
+        NATURAL["prior"] = load_action_space_prior("results/prior/prior.pt", EnvArtifacts.under().observation_stats,
+                                                   cfg.env, cfg.method(method))
+    wrapped = PriorLikelihood(policy, NATURAL["prior"]) if "prior" in NATURAL else policy
+    table = run_episodes(make_batch(method, n_parallel, config, library=library), wrapped, episodes)
+    if "prior" in NATURAL:
+        table.attrs["prior_nll"] = wrapped.total / max(wrapped.count, 1)
+    return table
 
 
 def summary(table) -> dict:
     return {"success": round(float(table.success.mean()), 4), "mu_hat": round(float(table.mu_hat.mean()), 4),
             "rho_hat": round(float(table.rho_hat.mean()), 4), "residual_rad": round(float(table.residual.mean()), 4),
             "return": round(float(table["return"].mean()), 2), "episodes": len(table),
-            "task": round(float(table.task.mean()), 4)}
+            "task": round(float(table.task.mean()), 4), "prior_nll": round(float(table.attrs.get("prior_nll", np.nan)), 4)}
 
 
 def _hard_clip_artifacts(artifacts: EnvArtifacts, categories: tuple[str, ...], out: Path) -> EnvArtifacts:
@@ -104,8 +133,12 @@ def main() -> None:
                         help="train and evaluate on the training clips where RTO failed in any of its scenes "
                              "(results/rto), evaluated on new scene indices (--eval-scene-offset on)")
     parser.add_argument("--eval-scene-offset", type=int, default=3, help="first RTO scene index of the evaluation episodes")
-    parser.add_argument("--prior", choices=("demonstration", "diffusion"), default="demonstration",
-                        help="KL target: N(0, prior_std) in u, or the motion prior (results/prior/prior.pt) in u")
+    parser.add_argument("--prior", choices=("demonstration", "diffusion", "product"), default="demonstration",
+                        help="KL target: N(0, prior_std) in u, the motion prior (results/prior/prior.pt) in u, or "
+                             "their product")
+    parser.add_argument("--prior-through-filter", action="store_true",
+                        help="map the prior's target through the low-pass filter (the applied target) instead of "
+                             "onto the commanded target r + bound tanh(u)")
     parser.add_argument("--out", required=True)
     args = parser.parse_args()
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(message)s")
@@ -138,11 +171,14 @@ def main() -> None:
     venv = VecNormalize(make_vec_env(args.method, args.n_envs, args.seed, config, artifacts, library=train_library),
                         norm_obs=False, norm_reward=True, clip_reward=1e6, gamma=0.99)
     prior = None
-    if args.prior == "diffusion":
+    if args.prior in ("diffusion", "product"):
         from ergorl.rl.prior_kl import load_action_space_prior
 
         prior = load_action_space_prior("results/prior/prior.pt", artifacts.observation_stats, cfg.env,
-                                        cfg.method(args.method), config["rl"]["train"]["prior_u_std_floor"])
+                                        cfg.method(args.method), config["rl"]["train"]["prior_u_std_floor"],
+                                        through_filter=args.prior_through_filter,
+                                        anchor_std=(args.prior_std or float(np.exp(args.log_std_init)))
+                                        if args.prior == "product" else None)
     model = PriorKLPPO("MlpPolicy", venv, kl_beta=args.kl_beta, prior=prior,
                        prior_std=args.prior_std or float(np.exp(args.log_std_init)), n_steps=args.n_steps, batch_size=256, n_epochs=10, learning_rate=args.lr, gamma=0.99,
                 gae_lambda=0.95, clip_range=0.2, target_kl=args.target_kl, seed=args.seed, verbose=0,

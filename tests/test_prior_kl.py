@@ -8,7 +8,7 @@ import pytest
 import torch
 
 from ergorl.rl.kl_ppo import PriorKLPPO
-from ergorl.rl.prior_kl import PriorRolloutBuffer
+from ergorl.rl.prior_kl import PriorRolloutBuffer, product_with_zero_mean
 
 KW = {"n_steps": 128, "batch_size": 64, "n_epochs": 4, "seed": 1, "device": "cpu",
       "policy_kwargs": {"net_arch": [16, 16], "log_std_init": -1.0}}
@@ -53,6 +53,20 @@ def test_it_loads_with_the_prior_passed_back(tmp_path):
     assert prior.calls == 1
 
 
+def test_the_product_prior_is_the_normalised_product_of_the_densities():
+    mean, std = torch.tensor([0.5, -1.0, 0.0]), torch.tensor([0.4, 1.0, 0.1])
+    m, s = product_with_zero_mean(mean, std, 0.2)
+    grid = torch.linspace(-3, 3, 60001)
+    log_density = (torch.distributions.Normal(mean[:, None], std[:, None]).log_prob(grid)
+                   + torch.distributions.Normal(0.0, 0.2).log_prob(grid))
+    w = torch.softmax(log_density, dim=1)
+    numeric_mean = (w * grid).sum(1)
+    numeric_std = torch.sqrt((w * (grid - numeric_mean[:, None]) ** 2).sum(1))
+    torch.testing.assert_close(m, numeric_mean, atol=1e-4, rtol=0)
+    torch.testing.assert_close(s, numeric_std, atol=1e-4, rtol=0)
+    assert torch.all(s < 0.2) and torch.all(m.abs() < mean.abs() + 1e-9)  # narrower, pulled to the demonstration
+
+
 def test_a_foreign_buffer_class_is_refused():
     from stable_baselines3.common.buffers import RolloutBuffer
 
@@ -62,9 +76,10 @@ def test_a_foreign_buffer_class_is_refused():
 
 @pytest.mark.slow
 def test_action_space_prior_inverts_the_env_action_map(smoke_workdir):
-    """For random actions u, the joint target the env applies, mapped back by the prior's
-    u-space map, gives u again: the reference target, the previous residual and the filter
-    are read right from the observation."""
+    """For random actions u, the joint target the env applies, mapped back through the filter by
+    the prior's u-space map, gives u again: the reference target, the previous residual and the
+    filter are read right from the observation. The default map (the commanded target
+    r + bound tanh(u), before the filter) inverts too."""
     from ergorl.configfile import load_config
     from ergorl.rl.build import env_config, make_batch
     from ergorl.rl.prior_kl import load_action_space_prior
@@ -74,7 +89,9 @@ def test_action_space_prior_inverts_the_env_action_map(smoke_workdir):
     artifacts = EnvArtifacts.under(smoke_workdir)
     cfg = env_config(config)
     prior = load_action_space_prior(smoke_workdir / "results/prior/prior.pt", artifacts.observation_stats, cfg.env,
-                                    cfg.method("proposed"))
+                                    cfg.method("proposed"), through_filter=True)
+    command = load_action_space_prior(smoke_workdir / "results/prior/prior.pt", artifacts.observation_stats, cfg.env,
+                                      cfg.method("proposed"))
     batch = make_batch("proposed", 3, config, artifacts, risk=False)
     rng = np.random.default_rng(0)
     for i in range(3):
@@ -89,6 +106,8 @@ def test_action_space_prior_inverts_the_env_action_map(smoke_workdir):
         target = reference + torch.as_tensor(batch.residual(), dtype=torch.float32)
         back = prior.to_u(target, reference, previous).numpy()
         np.testing.assert_allclose(back, u, atol=2e-3)
+        commanded = reference + command.bounds * torch.tanh(torch.as_tensor(u, dtype=torch.float32))
+        np.testing.assert_allclose(command.to_u(commanded, reference, previous).numpy(), u, atol=2e-3)
         obs = batch.observe()
     mean, std = prior(torch.as_tensor(obs))
     assert mean.shape == (3, 28) and torch.all(std >= 0.05) and torch.all(mean.abs() <= 3.0)

@@ -57,6 +57,8 @@ def test_a_job_killed_mid_run_resumes_from_its_checkpoint(workdir):
     assert not (workdir / CHECKPOINT).parent.exists()  # removed once the job finished
     for name in ("model.zip", "vecnormalize.pkl"):
         assert (workdir / "results/rl/spo/seed_1" / name).stat().st_size > 0
+    events = list((workdir / "results/rl/spo/seed_1/tensorboard").glob("events.out.tfevents.*"))
+    assert len(events) == 2 and all(e.stat().st_size > 0 for e in events)  # one per training segment
 
 
 def test_the_trained_policy_loads_and_acts_in_the_env(workdir):
@@ -88,8 +90,8 @@ def test_an_uninterrupted_run_is_reproducible(workdir, tmp_path):
     from ergorl.rl.training import PolicyOutputs, train_policy
 
     config = load_config(workdir / "config/smoke.yaml")
-    models = [train_policy(config, "ppo", 2, PolicyOutputs.under(tmp_path / str(k), "ppo", 2), EnvArtifacts.under(workdir))
-              for k in range(2)]
+    models = [train_policy(config, "ppo", 2, PolicyOutputs.under(tmp_path / str(k), "ppo", 2), EnvArtifacts.under(workdir),
+                           prior_path=workdir / "results/prior/prior.pt") for k in range(2)]
     for a, b in zip(models[0].policy.state_dict().values(), models[1].policy.state_dict().values()):
         torch.testing.assert_close(a, b, rtol=0, atol=0)
     first, second = (pd.read_csv(tmp_path / str(k) / "rl/ppo/seed_2/progress.csv") for k in range(2))

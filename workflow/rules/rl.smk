@@ -24,6 +24,12 @@ rule observation_stats:
 
 
 METHODS = list(config["rl"]["methods"])
+SEEDS = list(range(config["rl"]["seeds"]))
+
+
+def policies(methods=METHODS):
+    """The trained policies (model files) of ``methods`` x every seed."""
+    return expand("results/rl/{method}/seed_{seed}/model.zip", method=methods, seed=SEEDS)
 # minutes per training job: 1230 env steps/s measured with two jobs on 2 cores (benchmarks/rl/train_policy/:
 # 243-246 s for 300k steps on the default config), x3 margin, at least 5
 TRAIN_MINUTES = max(5, int(3 * config["rl"]["train"]["total_timesteps"] / 1230 / 60) + 1)
@@ -37,12 +43,13 @@ rule train_policy:
         humanoids=rules.humanoids.output.models,
         stats=rules.observation_stats.output.stats,
         student=rules.distill_student.output.student,
-        prior=rules.train_prior.output.prior if config["rl"]["train"]["prior"] == "diffusion" else [],
+        prior=rules.train_prior.output.prior if config["rl"]["train"]["prior"] != "demonstration" else [],
         code=code_inputs("train_policy"),
     output:
         model="results/rl/{method}/seed_{seed}/model.zip",
         normaliser="results/rl/{method}/seed_{seed}/vecnormalize.pkl",
         progress="results/rl/{method}/seed_{seed}/progress.csv",
+        tensorboard=directory("results/rl/{method}/seed_{seed}/tensorboard"),
     wildcard_constraints:
         method="|".join(METHODS),
         seed=r"\d+",
@@ -59,3 +66,12 @@ rule train_policy:
         runtime=TRAIN_MINUTES,  # from rl.train.total_timesteps (above)
     script:
         "../scripts/train_policy.py"
+
+
+for _method in METHODS:  # one target per method: `snakemake --cores 2 train_<method>` trains its seeds
+
+    rule:
+        name:
+            f"train_{_method}"
+        input:
+            policies([_method]),

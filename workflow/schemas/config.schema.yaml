@@ -317,7 +317,7 @@ properties:
           log_std_init: {type: number, default: -2.5}
           net_arch: {type: array, items: {type: integer, minimum: 1}, minItems: 1, default: [256, 256]}
           frame_features: {type: integer, minimum: 1, default: 8}
-          prior: {enum: [diffusion, demonstration], default: diffusion}
+          prior: {enum: [diffusion, product, demonstration], default: product}
           prior_std: {type: number, exclusiveMinimum: 0, default: 0.082}
           prior_u_std_floor: {type: number, exclusiveMinimum: 0, default: 0.05}
           prior_samples: {type: integer, minimum: 2, multipleOf: 2, default: 16}

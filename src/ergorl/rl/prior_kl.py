@@ -10,14 +10,24 @@ the policy's pre-squash action u, read from the env's own (normalised) observati
   current angles, one frame ahead: the frame the env adds the residual to);
 * previous applied residual p = the residual block x bound.
 
-A target q is reached by the applied residual a = q - r, which the env's low-pass filter
-(``f = rl.env.residual_filter``) produces from the new residual n = (a - f p) / (1 - f), which
-the policy sets as n = bound * tanh(u). So u = atanh(n / bound), clipped to the action Box. The
-Gaussian in u is moment-matched to ``samples`` fixed draws of the head's Gaussian in q pushed
+The policy's u commands the target r + bound * tanh(u) (its residual before the env's low-pass
+filter, which, like the PD servo, is part of the actuator). So the prior's target q maps to
+u = atanh((q - r) / bound), clipped to the action Box (the default, ``through_filter=False``).
+With ``through_filter=True`` the map goes through the filter instead (``f =
+rl.env.residual_filter``): the applied residual a = q - r comes from the new residual
+n = (a - f p) / (1 - f), so u = atanh(n / bound); exact for the one-step applied target, but it
+amplifies every difference between prior and reference by 1 / (1 - f) (5x at f = 0.8), which made
+the prior's mean jump from step to step (README, "Motion prior").
+
+The Gaussian in u is moment-matched to ``samples`` fixed draws of the head's Gaussian in q pushed
 through that map (antithetic standard-normal draws, seeded: deterministic), its std floored at
 ``u_std_floor``. The KL of :class:`~ergorl.rl.kl_ppo.PriorKLPPO` to it is then the closed form
 between two diagonal Gaussians in u (exact for this u-space prior; KL is invariant under the
 tanh squashing both sides share).
+
+With ``anchor_std`` the prior is the product of that Gaussian and the demonstration N(0,
+anchor_std^2) in u (``rl.train.prior: product``): natural motion *and* the worker's own, the
+precision-weighted compromise of the two.
 
 :class:`PriorRolloutBuffer` holds the prior's mean and std per stored step: the prior does not
 depend on the policy, so it is computed once per rollout (after collection), never per epoch.
@@ -48,7 +58,8 @@ class ActionSpacePrior:
     method's layout (see the module docstring)."""
 
     def __init__(self, prior: MotionPrior, stats: ObservationStats, settings: EnvSettings, method: Method,
-                 u_std_floor: float = 0.05, samples: int = 16, seed: int = 0) -> None:
+                 u_std_floor: float = 0.05, samples: int = 16, seed: int = 0, through_filter: bool = False,
+                 anchor_std: float | None = None) -> None:
         if samples < 2 or samples % 2:
             raise ValueError(f"samples must be an even number >= 2 (antithetic draws), got {samples}")
         if not 0.0 <= settings.residual_filter < 1.0:
@@ -62,9 +73,10 @@ class ActionSpacePrior:
         self.std = th.as_tensor(self.stats.std, dtype=th.float32)
         self.prior, self.settings = prior, settings
         self.bounds = th.as_tensor(settings.bounds(), dtype=th.float32)
-        self.filter = float(settings.residual_filter)
+        self.filter = float(settings.residual_filter) if through_filter else 0.0
         self.x_max = float(np.tanh(settings.action_clip))
         self.u_std_floor = float(u_std_floor)
+        self.anchor_std = anchor_std
         z = th.randn(samples // 2, N_JOINTS, generator=th.Generator().manual_seed(seed))
         self.draws = th.cat([z, -z])  # (K, 28), mean exactly 0
 
@@ -90,14 +102,24 @@ class ActionSpacePrior:
         history, reference, previous = self.parts(observations)
         mean_q, std_q = self.prior.gaussian(history)
         u = self.to_u(mean_q[:, None] + std_q[:, None] * self.draws, reference[:, None], previous[:, None])
-        return u.mean(1), th.sqrt(u.var(1, correction=0) + self.u_std_floor ** 2)
+        mean, std = u.mean(1), th.sqrt(u.var(1, correction=0) + self.u_std_floor ** 2)
+        return (mean, std) if self.anchor_std is None else product_with_zero_mean(mean, std, self.anchor_std)
+
+
+def product_with_zero_mean(mean: th.Tensor, std: th.Tensor, anchor_std: float) -> tuple[th.Tensor, th.Tensor]:
+    """The normalised product of N(mean, std^2) and N(0, anchor_std^2), per dimension: precisions
+    add, the mean is the precision-weighted one."""
+    precision = 1.0 / std ** 2 + 1.0 / anchor_std ** 2
+    return mean / std ** 2 / precision, 1.0 / th.sqrt(precision)
 
 
 def load_action_space_prior(prior_path: str | Path, stats_path: str | Path, settings: EnvSettings, method: Method,
-                            u_std_floor: float = 0.05, samples: int = 16, seed: int = 0) -> ActionSpacePrior:
+                            u_std_floor: float = 0.05, samples: int = 16, seed: int = 0,
+                            through_filter: bool = False, anchor_std: float | None = None) -> ActionSpacePrior:
     """:class:`ActionSpacePrior` from the workflow's prior and observation statistics files."""
     return ActionSpacePrior(load_prior(prior_path, PriorSpec(history_frames=settings.history_frames)),
-                            ObservationStats.load(stats_path), settings, method, u_std_floor, samples, seed)
+                            ObservationStats.load(stats_path), settings, method, u_std_floor, samples, seed,
+                            through_filter, anchor_std)
 
 
 class PriorRolloutSamples(NamedTuple):

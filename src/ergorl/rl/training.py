@@ -3,7 +3,7 @@
 The algorithm is :class:`~ergorl.rl.kl_ppo.PriorKLPPO` (SB3 PPO + the method's ``kl_beta`` x KL
 to the prior: with ``rl.train.prior: diffusion`` the motion prior's Gaussian head in u,
 :class:`~ergorl.rl.prior_kl.ActionSpacePrior`; with ``demonstration``, N(0, ``rl.train.prior_std``^2)
-in u) on :func:`~ergorl.rl.build.make_vec_env`'s batched env,
+in u; with ``product``, the product of the two) on :func:`~ergorl.rl.build.make_vec_env`'s batched env,
 inside ``VecNormalize`` on the reward only (the env normalises its observations; ``clip_reward``
 so large that P_term is never clipped away). The curriculum is pushed at every rollout start.
 
@@ -13,8 +13,10 @@ outside the job's declared outputs, so that Snakemake, which deletes a failed jo
 them. A job killed at any point and started again (``snakemake --rerun-incomplete ...``) loads
 the last checkpoint and trains the remaining steps (``reset_num_timesteps=False``: the timestep,
 hence the curriculum, continues); the envs are reseeded with ``seed + timestep`` so a resumed run
-does not replay its first episodes. The training log of each segment is a CSV in the checkpoint
-folder; at the end they are joined into ``progress.csv`` and the checkpoint folder is removed.
+does not replay its first episodes. The training log of each segment is a CSV and a TensorBoard
+event file in the checkpoint folder; at the end the CSVs are joined into ``progress.csv``, the
+event files moved into ``tensorboard/`` (``tensorboard --logdir results/rl``), and the checkpoint
+folder is removed.
 A resumed run is not bit-identical to an uninterrupted one (SB3 checkpoints hold no RNG state).
 """
 
@@ -46,6 +48,7 @@ from ergorl.rl.settings import EnvArtifacts, EnvConfig
 log = logging.getLogger(__name__)
 
 MODEL_FILE, NORMALISER_FILE = "model.zip", "vecnormalize.pkl"
+PRIORS = ("diffusion", "product", "demonstration")
 
 
 @dataclass(frozen=True)
@@ -65,7 +68,7 @@ class TrainSettings:
     log_std_init: float = -2.5
     net_arch: tuple[int, ...] = (256, 256)
     frame_features: int = 8
-    prior: str = "diffusion"  # or "demonstration"
+    prior: str = "product"  # "product" (diffusion x demonstration), "diffusion" or "demonstration"
     prior_std: float = 0.082
     prior_u_std_floor: float = 0.05
     prior_samples: int = 16
@@ -79,8 +82,8 @@ class TrainSettings:
             raise ConfigError(f"rl.train: unknown keys {unknown}; known: {sorted(known)}")
         values = {k: tuple(v) if isinstance(v, list) else v for k, v in cfg.items()}
         settings = cls(**values)
-        if settings.prior not in ("diffusion", "demonstration"):
-            raise ConfigError(f"rl.train.prior must be 'diffusion' or 'demonstration', got {settings.prior!r}")
+        if settings.prior not in PRIORS:
+            raise ConfigError(f"rl.train.prior must be one of {PRIORS}, got {settings.prior!r}")
         if (settings.n_envs * settings.n_steps) % settings.batch_size:
             raise ConfigError(f"rl.train.batch_size {settings.batch_size} must divide n_envs x n_steps "
                               f"= {settings.n_envs * settings.n_steps}")
@@ -95,13 +98,14 @@ class PolicyOutputs:
     normaliser: Path
     progress: Path
     checkpoints: Path  # outside the declared outputs
+    tensorboard: Path | None = None  # the event files' folder (None: next to the model)
 
     @classmethod
     def under(cls, results: str | Path, method: str, seed: int) -> "PolicyOutputs":
         root = Path(results) / "rl"
         folder = root / method / f"seed_{seed}"
         return cls(folder / MODEL_FILE, folder / NORMALISER_FILE, folder / "progress.csv",
-                   root / "checkpoints" / method / f"seed_{seed}")
+                   root / "checkpoints" / method / f"seed_{seed}", folder / "tensorboard")
 
 
 class CheckpointEveryRollouts(BaseCallback):
@@ -148,12 +152,13 @@ def train_policy(config: Mapping[str, Any], method: str, seed: int, outputs: Pol
     artifacts = artifacts or EnvArtifacts.under()
     torch.set_num_threads(1)
     prior = None
-    if settings.prior == "diffusion":
+    if settings.prior != "demonstration":
         if prior_path is None:
-            raise ConfigError("rl.train.prior is 'diffusion' but no motion prior file was given "
+            raise ConfigError(f"rl.train.prior is {settings.prior!r} but no motion prior file was given "
                               "(run the train_prior rule, or set rl.train.prior: demonstration)")
         prior = load_action_space_prior(prior_path, artifacts.observation_stats, cfg.env, switches,
-                                        settings.prior_u_std_floor, settings.prior_samples, seed)
+                                        settings.prior_u_std_floor, settings.prior_samples, seed,
+                                        anchor_std=settings.prior_std if settings.prior == "product" else None)
     folder = outputs.checkpoints
     checkpoint = folder / MODEL_FILE
     resumed_at = 0
@@ -177,7 +182,7 @@ def train_policy(config: Mapping[str, Any], method: str, seed: int, outputs: Pol
                                         settings.frame_features))
         log.info("%s seed %d: training %d steps from scratch", method, seed, settings.total_timesteps)
     folder.mkdir(parents=True, exist_ok=True)
-    model.set_logger(configure(str(folder / f"segment_{resumed_at:09d}"), ["csv"]))
+    model.set_logger(configure(str(folder / f"segment_{resumed_at:09d}"), ["csv", "tensorboard"]))
     remaining = settings.total_timesteps - model.num_timesteps
     if remaining > 0:
         callbacks = CallbackList([CurriculumCallback(),
@@ -186,10 +191,19 @@ def train_policy(config: Mapping[str, Any], method: str, seed: int, outputs: Pol
     outputs.model.parent.mkdir(parents=True, exist_ok=True)
     model.save(outputs.model)
     model.get_vec_normalize_env().save(str(outputs.normaliser))
+    model.logger.close()
     _join_progress(folder, outputs.progress)
+    _move_event_files(folder, outputs.tensorboard or outputs.model.parent / "tensorboard")
     shutil.rmtree(folder)
     log.info("%s seed %d: %d steps done -> %s", method, seed, model.num_timesteps, outputs.model)
     return model
+
+
+def _move_event_files(folder: Path, out: Path) -> None:
+    """Every segment's TensorBoard event files into ``out`` (one run: TensorBoard merges them by step)."""
+    out.mkdir(parents=True, exist_ok=True)
+    for event in sorted(folder.glob("segment_*/events.out.tfevents.*")):
+        shutil.move(str(event), out / event.name)
 
 
 def _join_progress(folder: Path, out: Path) -> None:

@@ -1,0 +1,14 @@
+# Paper-scale budgets for a cluster or a GPU machine, on top of config/config.yaml:
+#   snakemake --cores 16 all --configfile config/config.yaml config/paper.yaml [--profile profiles/slurm]
+# (later config files override earlier ones key by key). The study design (methods, seeds,
+# curriculum, reward, env) stays the default's; only the budgets grow.
+prior:
+  epochs: 100                # 5x the default's 20 (about 10 min on one core)
+  pair_stride: 1             # every pair
+  head:
+    histories: 50000
+rl:
+  train:
+    total_timesteps: 5000000 # per method x seed: about 70 min per job at the measured 1230 env steps/s per core
+    n_envs: 32               # 32 x 128 = 4096 env steps per update, as the paper
+    n_steps: 128
