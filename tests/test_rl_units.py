@@ -142,3 +142,30 @@ def test_the_history_encoder_shares_one_frame_layer():
     torch.testing.assert_close(out[:, 12:], x[:, 164:])
     with pytest.raises(ValueError, match="fewer than the history"):
         HistoryEncoder(gym.spaces.Box(-1, 1, shape=(10,)), history_frames=4)
+
+
+def test_initial_residual_from_anatomical_motions_sets_the_policy_mean():
+    import gymnasium as gym
+    import torch
+    from stable_baselines3 import PPO
+
+    from ergorl.errors import ConfigError
+    from ergorl.rl.policy import anatomical_residual, set_initial_residual
+    from ergorl.sim.tables import JOINT_NAMES
+
+    residual = anatomical_residual({"elbow_flexion": 0.2, "shoulder_flexion": -0.1})
+    assert residual[JOINT_NAMES.index("right_elbow")] == residual[JOINT_NAMES.index("left_elbow")] == -0.2
+    assert residual[JOINT_NAMES.index("right_shoulder_y")] == 0.1  # shoulder flexion is -y: less flexion, +y
+    assert np.count_nonzero(residual) == 4
+    with pytest.raises(ConfigError, match="elbow_twist"):
+        anatomical_residual({"elbow_twist": 0.1})
+    space = gym.spaces.Box(-3.0, 3.0, (28,), np.float32)
+    env = gym.make("Pendulum-v1")
+    env.action_space = space
+    model = PPO("MlpPolicy", env, device="cpu", seed=0, policy_kwargs={"log_std_init": -3.0})
+    with torch.no_grad():
+        model.policy.action_net.weight.mul_(0.0)
+    bounds = np.full(28, 0.25)
+    set_initial_residual(model.policy, residual, bounds)
+    u, _ = model.predict(np.zeros(3, np.float32), deterministic=True)
+    np.testing.assert_allclose(bounds * np.tanh(u), residual, atol=1e-6)

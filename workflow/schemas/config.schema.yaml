@@ -321,6 +321,10 @@ properties:
           prior_std: {type: number, exclusiveMinimum: 0, default: 0.082}
           prior_u_std_floor: {type: number, exclusiveMinimum: 0, default: 0.05}
           prior_samples: {type: integer, minimum: 2, multipleOf: 2, default: 16}
+          initial_residual:
+            type: object
+            default: {}
+            additionalProperties: {type: number, minimum: -1, maximum: 1}
           checkpoint_every: {type: integer, minimum: 1, default: 5}
   prior:
     type: object

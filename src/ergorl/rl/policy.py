@@ -6,18 +6,26 @@ collecting its rollout. :class:`HistoryEncoder` (an SB3 features extractor) maps
 frame through one shared linear layer (41 -> ``frame_features``, tanh), keeps the order
 (flattened, H x ``frame_features``) and passes the other blocks through unchanged, so the MLPs see
 H x 8 + 348 = 604 inputs at the defaults. Use it through :func:`policy_kwargs`.
+
+:func:`set_initial_residual` starts the policy's mean at a constant residual
+(``rl.train.initial_residual``, named anatomical motions: :func:`anatomical_residual`) instead of
+the demonstration (README, "Learnability").
 """
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from typing import Any
 
 import gymnasium as gym
+import numpy as np
 import torch
 from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
 from torch import nn
 
+from ergorl.errors import ConfigError
 from ergorl.rl.state import COMPACT_FRAME_SIZE
+from ergorl.sim.tables import ANATOMICAL_MOTIONS, JOINT_NAMES, motion_hinges
 
 
 class HistoryEncoder(BaseFeaturesExtractor):
@@ -44,3 +52,24 @@ def policy_kwargs(history_frames: int, net_arch: list[int], log_std_init: float,
     return {"features_extractor_class": HistoryEncoder,
             "features_extractor_kwargs": {"history_frames": history_frames, "frame_features": frame_features},
             "net_arch": list(net_arch), "log_std_init": log_std_init}
+
+
+def anatomical_residual(motions: Mapping[str, float]) -> np.ndarray:
+    """The joint residual (28,) of named anatomical motions in rad (``{"elbow_flexion": 0.2}``:
+    both elbows 0.2 rad more flexed); an unknown motion fails by name."""
+    unknown = sorted(set(motions) - set(ANATOMICAL_MOTIONS))
+    if unknown:
+        raise ConfigError(f"rl.train.initial_residual: unknown motions {unknown}; known: {sorted(ANATOMICAL_MOTIONS)}")
+    residual = np.zeros(len(JOINT_NAMES))
+    for motion, radians in motions.items():
+        for hinge, sign in motion_hinges(motion):
+            residual[JOINT_NAMES.index(hinge)] += (sign or 1) * float(radians)
+    return residual
+
+
+def set_initial_residual(policy: Any, residual: np.ndarray, bounds: np.ndarray) -> None:
+    """Start the policy's mean action at the u whose residual is ``residual`` (clipped inside the
+    bounds): the action net's bias (its weights start near zero, so the mean is this everywhere)."""
+    u = np.arctanh(np.clip(residual / bounds, -0.999, 0.999))
+    with torch.no_grad():
+        policy.action_net.bias.copy_(torch.as_tensor(u, dtype=policy.action_net.bias.dtype))

@@ -41,7 +41,7 @@ from ergorl.errors import ConfigError
 from ergorl.rl.build import make_vec_env
 from ergorl.rl.callbacks import CurriculumCallback
 from ergorl.rl.kl_ppo import PriorKLPPO
-from ergorl.rl.policy import policy_kwargs
+from ergorl.rl.policy import anatomical_residual, policy_kwargs, set_initial_residual
 from ergorl.rl.prior_kl import load_action_space_prior
 from ergorl.rl.settings import EnvArtifacts, EnvConfig
 
@@ -72,6 +72,7 @@ class TrainSettings:
     prior_std: float = 0.082
     prior_u_std_floor: float = 0.05
     prior_samples: int = 16
+    initial_residual: tuple[tuple[str, float], ...] = ()  # (anatomical motion, rad): the policy's starting mean
     checkpoint_every: int = 5  # rollouts
 
     @classmethod
@@ -81,7 +82,9 @@ class TrainSettings:
         if unknown:
             raise ConfigError(f"rl.train: unknown keys {unknown}; known: {sorted(known)}")
         values = {k: tuple(v) if isinstance(v, list) else v for k, v in cfg.items()}
+        values["initial_residual"] = tuple(sorted(dict(cfg.get("initial_residual") or {}).items()))
         settings = cls(**values)
+        anatomical_residual(dict(settings.initial_residual))  # unknown motion names fail here, by name
         if settings.prior not in PRIORS:
             raise ConfigError(f"rl.train.prior must be one of {PRIORS}, got {settings.prior!r}")
         if (settings.n_envs * settings.n_steps) % settings.batch_size:
@@ -180,7 +183,10 @@ def train_policy(config: Mapping[str, Any], method: str, seed: int, outputs: Pol
             target_kl=settings.target_kl, seed=seed, device="cpu", verbose=0,
             policy_kwargs=policy_kwargs(cfg.env.history_frames, list(settings.net_arch), settings.log_std_init,
                                         settings.frame_features))
-        log.info("%s seed %d: training %d steps from scratch", method, seed, settings.total_timesteps)
+        if settings.initial_residual:
+            set_initial_residual(model.policy, anatomical_residual(dict(settings.initial_residual)), cfg.env.bounds())
+        log.info("%s seed %d: training %d steps from scratch (initial residual %s)", method, seed,
+                 settings.total_timesteps, dict(settings.initial_residual) or "none: the demonstration")
     folder.mkdir(parents=True, exist_ok=True)
     model.set_logger(configure(str(folder / f"segment_{resumed_at:09d}"), ["csv", "tensorboard"]))
     remaining = settings.total_timesteps - model.num_timesteps
