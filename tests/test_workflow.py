@@ -144,8 +144,9 @@ RISK_RULES = {"risk_windows", "train_teacher", "calibrate_teacher", "distill_stu
 @pytest.mark.slow
 @pytest.mark.parametrize("module, expected", [
     # imported by risk_windows (the rest of the risk stage follows from its output) and, through the risk
-    # features' subject descriptors and feature spec, by observation_stats
-    ("risk/reba.py", RISK_RULES | {"observation_stats"}),
+    # features' subject descriptors and feature spec, by observation_stats and the policies; not by the prior
+    ("risk/reba.py", RISK_RULES | {"observation_stats", "train_policy"}),
+    ("prior/evaluation.py", {"evaluate_prior", "prior_figure"}),
     ("risk/evaluation.py", {"evaluate_risk", "risk_calibration_figure"}),
     ("report/rto_terminations.py", {"rto_terminations_figure"}),
     ("sim/render.py", {"postures"}),
@@ -178,6 +179,17 @@ def _comparable(path: Path):
         import torch
 
         return torch.load(path, weights_only=True)
+    if path.suffix == ".zip":  # an SB3 model: its parameters (the archive's data json records wall-clock times)
+        import io
+
+        import torch
+
+        with zipfile.ZipFile(path) as archive:
+            return {name: torch.load(io.BytesIO(archive.read(name)), weights_only=True)
+                    for name in archive.namelist() if name.endswith(".pth")}
+    if path.name == "progress.csv":  # SB3's training log without its wall-clock columns
+        table = pd.read_csv(path)
+        return table[[c for c in table.columns if not c.startswith("time/") or c in ("time/total_timesteps", "time/iterations")]]
     if path.suffix == ".json":
         payload = json.loads(path.read_text())
         payload.pop("timing", None)  # wall-clock measurements (eval.json), machine-dependent by nature
@@ -204,9 +216,13 @@ def test_a_second_run_elsewhere_is_bit_identical(workdir, tmp_path_factory):
     """Same config, another folder, one core instead of two: every result file equal, weights included."""
     other = fresh_checkout(tmp_path_factory.mktemp("again") / "run")
     snakemake(other, "all", "--configfile", "config/smoke.yaml", "--cores", "1")
-    files = sorted(p.relative_to(workdir) for p in (workdir / "results").rglob("*") if p.is_file())
+    def result_files(root: Path) -> list[Path]:  # TensorBoard event files are named and stamped by wall clock
+        return sorted(p.relative_to(root) for p in (root / "results").rglob("*") if p.is_file()
+                      and "tensorboard" not in p.parts)
+
+    files = result_files(workdir)
     assert len(files) > 50
-    assert files == sorted(p.relative_to(other) for p in (other / "results").rglob("*") if p.is_file())
+    assert files == result_files(other)
     differing = [str(f) for f in files if f.suffix != ".png" and not _equal(_comparable(workdir / f), _comparable(other / f))]
     assert not differing, differing
 

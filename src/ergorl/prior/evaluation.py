@@ -33,7 +33,7 @@ import torch
 from ergorl.prior.data import N_JOINTS, PriorPairs
 from ergorl.prior.model import MotionPrior, load_prior
 from ergorl.prior.training import PriorInputs, augment, minibatch_fit, prior_settings, training_pairs
-from ergorl.risk.models import mlp
+from ergorl.nn import mlp
 from ergorl.sim.tables import HINGE_QPOS, JOINT_NAMES, REFERENCE_RANGES_DEG, ROOT_Z
 
 log = logging.getLogger(__name__)

@@ -31,7 +31,7 @@ from torch import nn
 from ergorl.errors import ConfigError
 from ergorl.prior.data import FRAME_SIZE, N_JOINTS
 from ergorl.rates import CONTROL_DT_S
-from ergorl.risk.models import cosine_alpha_bar, mlp, timestep_embedding
+from ergorl.nn import cosine_alpha_bar, mlp, timestep_embedding
 from ergorl.sim.tables import JOINT_NAMES
 
 X0_CLIP = 6.0

@@ -150,9 +150,9 @@ def train_prior(config: Mapping[str, Any], inputs: PriorInputs, out: str | Path)
                                 lambda idx: prior.head_loss(head_history[idx], samples[idx]))
     record = {"pairs": len(pairs), "reference_pairs": int((pairs.source == 0).sum()),
               "rto_pairs": int((pairs.source == 1).sum()), "diffusion_loss": diffusion_losses,
-              "head_loss": head_losses, "head_histories": len(head_history), "seconds": time.perf_counter() - started}
+              "head_loss": head_losses, "head_histories": len(head_history)}
     Path(out).parent.mkdir(parents=True, exist_ok=True)
-    prior.eval().save(out, record)
+    prior.eval().save(out, record)  # no wall time in the file: the same config gives the same bytes
     log.info("prior: %d pairs, final diffusion loss %.4f, head NLL %.4f, %.0f s -> %s", len(pairs),
-             diffusion_losses[-1], head_losses[-1], record["seconds"], out)
+             diffusion_losses[-1], head_losses[-1], time.perf_counter() - started, out)
     return record

@@ -25,7 +25,6 @@ different spec by the fields that differ.
 from __future__ import annotations
 
 import json
-import math
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
@@ -35,31 +34,16 @@ import torch
 from scipy.interpolate import PchipInterpolator
 from torch import nn
 
+from ergorl.nn import cosine_alpha_bar, mlp, timestep_embedding
 from ergorl.risk.features import FeatureSpec, FeatureSpecMismatch, to_reba, to_unit
+
+__all__ = ["Calibration", "Denoiser", "RiskStudent", "RiskTeacher", "StudentNet", "TeacherConfig", "cosine_alpha_bar",
+           "load_student", "load_teacher", "mlp", "new_teacher", "timestep_embedding"]
 
 Y0_CLIP = 6.0  # samplers clip the clean-target estimate to +-6 SD of the standardised risk (1/sqrt(a_bar) amplifies eps errors)
 
 
 # ================================================================================ networks
-
-
-def mlp(n_in: int, hidden: int, layers: int, n_out: int) -> nn.Sequential:
-    """``layers`` hidden SiLU layers of width ``hidden``."""
-    mods: list[nn.Module] = []
-    width = n_in
-    for _ in range(layers):
-        mods += [nn.Linear(width, hidden), nn.SiLU()]
-        width = hidden
-    mods.append(nn.Linear(width, n_out))
-    return nn.Sequential(*mods)
-
-
-def timestep_embedding(t: torch.Tensor, dim: int) -> torch.Tensor:
-    """Sinusoidal embedding of integer diffusion steps ``t`` (B,) -> (B, dim)."""
-    half = dim // 2
-    freqs = torch.exp(-math.log(10000.0) * torch.arange(half, dtype=torch.float32) / half)
-    args = t.float()[:, None] * freqs[None]
-    return torch.cat([torch.sin(args), torch.cos(args)], dim=1)
 
 
 class Denoiser(nn.Module):
@@ -77,15 +61,6 @@ class Denoiser(nn.Module):
     def forward(self, y_t: torch.Tensor, t: torch.Tensor, cond: torch.Tensor) -> torch.Tensor:
         """``cond`` = :meth:`encode` of the features (computed once per sampling chain)."""
         return self.net(torch.cat([y_t, timestep_embedding(t, self.time_dim), cond], dim=1))
-
-
-def cosine_alpha_bar(steps: int, s: float = 0.008) -> np.ndarray:
-    """Cumulative signal fractions of the cosine schedule (Nichol & Dhariwal 2021), (steps,)."""
-    t = np.arange(steps + 1) / steps
-    f = np.cos((t + s) / (1 + s) * np.pi / 2) ** 2
-    alpha_bar = f / f[0]
-    betas = np.clip(1 - alpha_bar[1:] / alpha_bar[:-1], 1e-5, 0.999)
-    return np.cumprod(1 - betas)
 
 
 @dataclass(frozen=True)
