@@ -196,7 +196,7 @@ rl:                          # the correction environment and the trained method
     no_subject: {risk: true, alpha_tail: 1.0, subject: false, kl_beta: 0.2}   # proposed without subject descriptors
   seeds: 5                   # training seeds per method
   train:                     # rule train_policy (PriorKLPPO; paper hyperparameters)
-    total_timesteps: 300000  # per method x seed; 4 min per job with two at once on 2 cores (measured: 243-246 s)
+    total_timesteps: 300000  # per method x seed; 4 min per job with two at once on 2 cores (measured: 212-262 s)
     n_envs: 8
     n_steps: 512             # 8 x 512 = 4096 env steps per update
     batch_size: 256

@@ -55,17 +55,45 @@ def summarise(table: pd.DataFrame, wrapper: Likelihood) -> dict:
             "by_category": table.groupby("category").success.mean().round(3).to_dict()}
 
 
+def _merge(base: dict, override: dict) -> dict:
+    out = dict(base)
+    for key, value in override.items():
+        out[key] = _merge(out[key], value) if isinstance(value, dict) and isinstance(out.get(key), dict) else value
+    return out
+
+
+def _merged(paths: list[str]) -> Path:
+    """The config files merged in order (as Snakemake merges --configfile), as one temporary file."""
+    import tempfile
+
+    import yaml
+
+    merged: dict = {}
+    for path in paths:
+        merged = _merge(merged, yaml.safe_load(Path(path).read_text()) or {})
+    out = Path(tempfile.mkdtemp()) / "config.yaml"
+    out.write_text(yaml.safe_dump(merged))
+    return out
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--config", default="config/config.yaml")
+    parser.add_argument("--config", nargs="+", default=["config/config.yaml"],
+                        help="config files, later ones overriding earlier ones key by key (as snakemake --configfile)")
     parser.add_argument("--split", default="train")
     parser.add_argument("--clips", type=int, default=100)
     parser.add_argument("--scenes", type=int, default=2)
+    parser.add_argument("--ablation", default=None,
+                        help="also the policies of scripts/train_kl_ablation.py under this folder (e.g. results/ablation)")
     parser.add_argument("--out", required=True)
     args = parser.parse_args()
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(message)s")
     torch.set_num_threads(1)
-    config = load_config(args.config)
+    config = load_config(_merged(args.config))
+    roots = {method: Path("results") for method in config["rl"]["methods"]}
+    if args.ablation:
+        config["rl"]["methods"]["proposed_kl0"] = {**config["rl"]["methods"]["proposed"], "kl_beta": 0.0}
+        roots["proposed_kl0"] = Path(args.ablation)
     cfg = env_config(config)
     artifacts = EnvArtifacts.under()
     library = make_library(cfg, artifacts, split=args.split)
@@ -82,7 +110,7 @@ def main() -> None:
             results["rto"] = summarise(run_episodes(batch, wrapper, episodes), wrapper)
             log.info("RTO: %s", results["rto"])
         for seed in range(config["rl"]["seeds"]):
-            folder = Path("results/rl") / method / f"seed_{seed}"
+            folder = roots[method] / "rl" / method / f"seed_{seed}"
             if not (folder / "model.zip").exists():
                 continue
             venv = VecNormalize.load(str(folder / "vecnormalize.pkl"), make_vec_env(method, 1, 0, config, library=library))
