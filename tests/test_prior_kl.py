@@ -100,10 +100,10 @@ def test_action_space_prior_inverts_the_env_action_map(smoke_workdir):
     for _ in range(6):
         u = rng.uniform(-1.5, 1.5, (3, 28))
         history, reference, previous = prior.parts(torch.as_tensor(obs))
-        np.testing.assert_allclose(previous.numpy(), batch.residual(), atol=1e-5)
+        np.testing.assert_allclose(previous.numpy(), batch.residual, atol=1e-5)
         _, terminated, truncated, _ = batch.step(u)
         assert not (terminated | truncated).any()
-        target = reference + torch.as_tensor(batch.residual(), dtype=torch.float32)
+        target = reference + torch.as_tensor(batch.residual, dtype=torch.float32)
         back = prior.to_u(target, reference, previous).numpy()
         np.testing.assert_allclose(back, u, atol=2e-3)
         commanded = reference + command.bounds * torch.tanh(torch.as_tensor(u, dtype=torch.float32))

@@ -26,6 +26,7 @@ def workdir(smoke_workdir, tmp_path_factory) -> Path:
     """A copy of the smoke run (training adds files the other tests must not see)."""
     copy = tmp_path_factory.mktemp("training") / "run"
     shutil.copytree(smoke_workdir, copy, symlinks=True, ignore=shutil.ignore_patterns(".snakemake"))
+    shutil.rmtree(copy / Path(TARGET).parent)  # built by the smoke run's `all`: the kill test trains it afresh
     (copy / "resume.yaml").write_text(f"rl:\n  train:\n    total_timesteps: {TOTAL}\n")
     return copy
 

@@ -20,7 +20,7 @@ from pathlib import Path
 import pytest
 import yaml
 
-from test_workflow import REPO, SNAKEMAKE, _comparable, _equal, fresh_checkout, snakemake
+from test_workflow import REPO, SNAKEMAKE, _comparable, _equal, fresh_checkout, result_files, snakemake
 
 SCRIPT = REPO / "scripts" / "local_slurm.sh"
 PARTITION = ACCOUNT = "ergorl"  # what scripts/local_slurm.sh creates
@@ -69,18 +69,24 @@ def site_overlay(folder: Path) -> Path:
 
 
 def planned_jobs(text: str) -> dict[str, dict]:
-    """Each job of a dry run: rule -> threads, mem_mb, runtime (one instance per rule here)."""
-    jobs = {}
+    """The jobs of a dry run: rule -> threads, mem_mb, runtime and the number of its instances
+    (a wildcard rule's instances share their resources); target rules (``all``, ``train_<method>``:
+    no resources of their own, never submitted) left out."""
+    jobs: dict[str, dict] = {}
     for block in re.split(r"\n(?=(?:local)?rule \w+:)", text)[1:]:
         rule = re.match(r"(?:local)?rule (\w+):", block).group(1)
-        if rule == "all":
+        resources = re.search(r"^\s+resources: (.*)$", block, re.M)
+        values = dict(item.split("=", 1) for item in resources.group(1).split(", ")) if resources else {}
+        if rule == "all" or "mem_mb" not in values:
             continue
-        assert rule not in jobs, f"{rule}: several instances; the checks below assume one"
         threads = re.search(r"^\s+threads: (\d+)", block, re.M)
-        resources = re.search(r"^\s+resources: (.*)$", block, re.M).group(1)
-        values = dict(item.split("=", 1) for item in resources.split(", "))
-        jobs[rule] = {"threads": int(threads.group(1)) if threads else 1, "mem_mb": int(values["mem_mb"]),
-                      "runtime": int(values["runtime"])}
+        job = {"threads": int(threads.group(1)) if threads else 1, "mem_mb": int(values["mem_mb"]),
+               "runtime": int(values["runtime"])}
+        if rule in jobs:
+            assert {k: jobs[rule][k] for k in job} == job, f"{rule}: instances with other resources"
+            jobs[rule]["count"] += 1
+        else:
+            jobs[rule] = {**job, "count": 1}
     return jobs
 
 
@@ -180,9 +186,10 @@ def test_smoke_workflow_on_slurm_equals_a_local_run(cluster, tmp_path):
     jobs = wait_for(lambda: (rows := sacct(run_id)) and len(rows) == len(submitted) and rows, 60,
                     "sacct listing every submitted job", log)
     assert {j["JobIDRaw"] for j in jobs} == set(submitted)
-    assert len(jobs) == len(plan) + 1, [(j["Comment"], j["State"]) for j in jobs]
+    assert len(jobs) == sum(job["count"] for job in plan.values()) + 1, [(j["Comment"], j["State"]) for j in jobs]
     completed = [j for j in jobs if j["State"] == "COMPLETED"]
-    assert sorted(j["Comment"] for j in completed) == sorted(f"rule_{rule}" for rule in plan)
+    assert sorted(j["Comment"] for j in completed) == sorted(f"rule_{rule}" for rule, job in plan.items()
+                                                             for _ in range(job["count"]))
     (cancelled,) = [j for j in jobs if j["State"] != "COMPLETED"]
     assert cancelled["JobIDRaw"] == victim and cancelled["State"].startswith("CANCELLED")
     assert cancelled["Comment"] == f"rule_{VICTIM}" and int(victim) < int(
@@ -196,9 +203,9 @@ def test_smoke_workflow_on_slurm_equals_a_local_run(cluster, tmp_path):
     assert not squeue(run_id)
 
     # the results equal the local run's (every file present; .png excluded as in test_workflow)
-    files = sorted(p.relative_to(local) for p in (local / "results").rglob("*") if p.is_file())
+    files = result_files(local)
     assert len(files) > 50
-    assert files == sorted(p.relative_to(run) for p in (run / "results").rglob("*") if p.is_file())
+    assert files == result_files(run)
     differing = [str(f) for f in files if f.suffix != ".png" and not _equal(_comparable(local / f), _comparable(run / f))]
     assert not differing, differing
     print(f"SLURM smoke run: {len(jobs)} SLURM jobs ({VICTIM} cancelled and resubmitted), "

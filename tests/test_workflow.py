@@ -187,14 +187,22 @@ def _comparable(path: Path):
         with zipfile.ZipFile(path) as archive:
             return {name: torch.load(io.BytesIO(archive.read(name)), weights_only=True)
                     for name in archive.namelist() if name.endswith(".pth")}
-    if path.name == "progress.csv":  # SB3's training log without its wall-clock columns
+    if path.name == "progress.csv":  # SB3's training log without its wall-clock columns (column order varies)
         table = pd.read_csv(path)
-        return table[[c for c in table.columns if not c.startswith("time/") or c in ("time/total_timesteps", "time/iterations")]]
+        return table[sorted(c for c in table.columns
+                            if not c.startswith("time/") or c in ("time/total_timesteps", "time/iterations"))]
     if path.suffix == ".json":
         payload = json.loads(path.read_text())
         payload.pop("timing", None)  # wall-clock measurements (eval.json), machine-dependent by nature
         return payload
     return path.read_bytes()
+
+
+def result_files(root: Path) -> list[Path]:
+    """The result files of a run, relative to it; TensorBoard event files (named and stamped by
+    the wall clock) left out."""
+    return sorted(p.relative_to(root) for p in (root / "results").rglob("*") if p.is_file()
+                  and "tensorboard" not in p.parts)
 
 
 def _equal(a, b) -> bool:
@@ -216,10 +224,6 @@ def test_a_second_run_elsewhere_is_bit_identical(workdir, tmp_path_factory):
     """Same config, another folder, one core instead of two: every result file equal, weights included."""
     other = fresh_checkout(tmp_path_factory.mktemp("again") / "run")
     snakemake(other, "all", "--configfile", "config/smoke.yaml", "--cores", "1")
-    def result_files(root: Path) -> list[Path]:  # TensorBoard event files are named and stamped by wall clock
-        return sorted(p.relative_to(root) for p in (root / "results").rglob("*") if p.is_file()
-                      and "tensorboard" not in p.parts)
-
     files = result_files(workdir)
     assert len(files) > 50
     assert files == result_files(other)

@@ -60,8 +60,8 @@ def constant_velocity(history: torch.Tensor) -> torch.Tensor:
 def fit_gaussian_mlp(prior: MotionPrior, pairs: PriorPairs, config: Mapping[str, Any], seed: int) -> torch.nn.Module:
     """The Gaussian MLP baseline on the prior's standardised conditioning (its scaling reused)."""
     arch, settings = prior_settings(config)
-    net = mlp(prior.cond_mean.numel(), arch.head_hidden, arch.head_layers, 2 * N_JOINTS)
     torch.manual_seed(seed)
+    net = mlp(prior.cond_mean.numel(), arch.head_hidden, arch.head_layers, 2 * N_JOINTS)
     generator = torch.Generator().manual_seed(seed + 1)
     history, target = torch.from_numpy(pairs.history), torch.from_numpy(pairs.target)
 
