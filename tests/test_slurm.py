@@ -90,6 +90,12 @@ def planned_jobs(text: str) -> dict[str, dict]:
     return jobs
 
 
+def rule_of(job: dict) -> str:
+    """The rule of a SLURM job from its comment (``rule_<rule>``, ``_wildcards_<values>`` appended for
+    a wildcard rule's instance)."""
+    return re.sub(r"_wildcards_.*$", "", job["Comment"].removeprefix("rule_"))
+
+
 def squeue(run_id: str) -> list[dict]:
     out = subprocess.run(["squeue", "-h", "--name", run_id, "-o", "%i|%k|%T"], capture_output=True, text=True).stdout
     return [dict(zip(("id", "comment", "state"), line.split("|"))) for line in out.splitlines() if line]
@@ -188,15 +194,14 @@ def test_smoke_workflow_on_slurm_equals_a_local_run(cluster, tmp_path):
     assert {j["JobIDRaw"] for j in jobs} == set(submitted)
     assert len(jobs) == sum(job["count"] for job in plan.values()) + 1, [(j["Comment"], j["State"]) for j in jobs]
     completed = [j for j in jobs if j["State"] == "COMPLETED"]
-    assert sorted(j["Comment"] for j in completed) == sorted(f"rule_{rule}" for rule, job in plan.items()
-                                                             for _ in range(job["count"]))
+    assert sorted(rule_of(j) for j in completed) == sorted(rule for rule, job in plan.items() for _ in range(job["count"]))
     (cancelled,) = [j for j in jobs if j["State"] != "COMPLETED"]
     assert cancelled["JobIDRaw"] == victim and cancelled["State"].startswith("CANCELLED")
     assert cancelled["Comment"] == f"rule_{VICTIM}" and int(victim) < int(
         next(j["JobIDRaw"] for j in completed if j["Comment"] == f"rule_{VICTIM}"))  # resubmitted after
     # each rule's threads, mem_mb and runtime became the job's CPUs, memory and time limit
     for job in completed:
-        want = plan[job["Comment"].removeprefix("rule_")]
+        want = plan[rule_of(job)]
         assert (int(job["AllocCPUS"]), job["ReqMem"], job["Timelimit"]) == (
             want["threads"], f"{want['mem_mb']}M", time_limit(want["runtime"])), job
         assert (job["Account"], job["Partition"]) == (ACCOUNT, PARTITION)
