@@ -34,7 +34,9 @@ log = logging.getLogger("evaluate_policies")
 
 
 class Likelihood:
-    """A policy wrapper averaging the prior NLL of its actions over the steps of live slots' calls."""
+    """A policy wrapper averaging the NLL (nats per joint) of its actions under the motion prior in
+    u (commanded targets, no demonstration factor) over every slot of every call: how natural the
+    corrections are."""
 
     def __init__(self, policy, prior) -> None:
         self.policy, self.prior, self.total, self.count = policy, prior, 0.0, 0
@@ -43,7 +45,7 @@ class Likelihood:
         u = np.clip(self.policy(obs), -3.0, 3.0)
         mean, std = self.prior(torch.as_tensor(obs))
         z = (torch.as_tensor(u, dtype=torch.float32) - mean) / std
-        self.total += float((0.5 * z ** 2 + torch.log(std) + 0.9189385).sum(1).mean()) / u.shape[1] * len(obs)
+        self.total += float((0.5 * z ** 2 + torch.log(std) + 0.9189385).mean()) * len(obs)
         self.count += len(obs)
         return u
 

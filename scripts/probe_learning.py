@@ -46,22 +46,6 @@ def _set(config: dict, dotted: str, value: str) -> None:
     node[keys[-1]] = yaml.safe_load(value)
 
 
-class PriorLikelihood:
-    """Wraps a policy and averages the NLL (nats per joint) of its actions under the motion
-    prior in u (commanded targets, no demonstration factor): how natural the corrections are."""
-
-    def __init__(self, policy, prior) -> None:
-        self.policy, self.prior, self.total, self.count = policy, prior, 0.0, 0
-
-    def __call__(self, obs):
-        u = np.clip(self.policy(obs), -3.0, 3.0)
-        mean, std = self.prior(torch.as_tensor(obs))
-        z = (torch.as_tensor(u, dtype=torch.float32) - mean) / std
-        self.total += float((0.5 * z ** 2 + torch.log(std) + 0.9189385).mean()) * len(obs)
-        self.count += len(obs)
-        return u
-
-
 NATURAL = {}  # the motion prior in u for the likelihood metric, loaded on first use
 
 
@@ -72,7 +56,9 @@ def evaluate(config: dict, method: str, policy, episodes: list[dict], library, n
         cfg = EnvConfig.of(config)
         NATURAL["prior"] = load_action_space_prior("results/prior/prior.pt", EnvArtifacts.under().observation_stats,
                                                    cfg.env, cfg.method(method))
-    wrapped = PriorLikelihood(policy, NATURAL["prior"]) if "prior" in NATURAL else policy
+    from evaluate_policies import Likelihood  # the same prior NLL of the actions as the policies' evaluation
+
+    wrapped = Likelihood(policy, NATURAL["prior"]) if "prior" in NATURAL else policy
     table = run_episodes(make_batch(method, n_parallel, config, library=library), wrapped, episodes)
     if "prior" in NATURAL:
         table.attrs["prior_nll"] = wrapped.total / max(wrapped.count, 1)
