@@ -41,3 +41,39 @@ class CriticWarmupCallback(BaseCallback):
 
     def _on_step(self) -> bool:
         return True
+
+
+class EpisodeStatsCallback(BaseCallback):
+    """Logs the learning curves SB3 does not: ``rollout/success_rate`` (share of the last
+    ``window`` finished training episodes without a safety termination, as SB3's
+    ``ep_rew_mean`` averages the last 100) and ``rollout/mu_hat_mean`` / ``rollout/rho_hat_mean``
+    (the risk student's mean over the rollout's steps, whatever the method's reward uses). Reads
+    only the step infos, so training is unchanged."""
+
+    def __init__(self, window: int = 100, verbose: int = 0) -> None:
+        super().__init__(verbose)
+        self.window = window
+        self._outcomes: list[bool] = []
+        self._risk = [0.0, 0.0, 0]  # sums of mu_hat, rho_hat and their count in this rollout
+
+    def _on_rollout_start(self) -> None:
+        self._risk = [0.0, 0.0, 0]
+
+    def _on_step(self) -> bool:
+        for info in self.locals.get("infos", ()):
+            mu, rho = info.get("mu_hat"), info.get("rho_hat")
+            if mu is not None and mu == mu and rho == rho:  # finite (NaN != NaN)
+                self._risk[0] += mu
+                self._risk[1] += rho
+                self._risk[2] += 1
+            summary = info.get("episode_summary")
+            if summary is not None:
+                self._outcomes = (self._outcomes + [bool(summary["success"])])[-self.window:]
+        return True
+
+    def _on_rollout_end(self) -> None:
+        if self._outcomes:
+            self.logger.record("rollout/success_rate", sum(self._outcomes) / len(self._outcomes))
+        if self._risk[2]:
+            self.logger.record("rollout/mu_hat_mean", self._risk[0] / self._risk[2])
+            self.logger.record("rollout/rho_hat_mean", self._risk[1] / self._risk[2])

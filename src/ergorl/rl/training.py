@@ -39,7 +39,7 @@ from stable_baselines3.common.vec_env import VecNormalize
 
 from ergorl.errors import ConfigError
 from ergorl.rl.build import make_vec_env
-from ergorl.rl.callbacks import CurriculumCallback
+from ergorl.rl.callbacks import CurriculumCallback, EpisodeStatsCallback
 from ergorl.rl.kl_ppo import PriorKLPPO
 from ergorl.rl.policy import anatomical_residual, policy_kwargs, set_initial_residual
 from ergorl.rl.prior_kl import load_action_space_prior
@@ -191,7 +191,7 @@ def train_policy(config: Mapping[str, Any], method: str, seed: int, outputs: Pol
     model.set_logger(configure(str(folder / f"segment_{resumed_at:09d}"), ["csv", "tensorboard"]))
     remaining = settings.total_timesteps - model.num_timesteps
     if remaining > 0:
-        callbacks = CallbackList([CurriculumCallback(),
+        callbacks = CallbackList([CurriculumCallback(), EpisodeStatsCallback(),
                                   CheckpointEveryRollouts(folder, settings.checkpoint_every, settings.total_timesteps)])
         model.learn(remaining, callback=callbacks, reset_num_timesteps=False)
     outputs.model.parent.mkdir(parents=True, exist_ok=True)
