@@ -18,6 +18,7 @@ include: "workflow/rules/sim.smk"
 include: "workflow/rules/risk.smk"
 include: "workflow/rules/prior.smk"
 include: "workflow/rules/rl.smk"
+include: "workflow/rules/eval.smk"
 include: "workflow/rules/report.smk"
 
 
@@ -36,3 +37,5 @@ rule all:
         rules.evaluate_prior.output.report,
         rules.prior_figure.output.figure,
         policies(),
+        rules.tables.output,
+        rules.evaluation_figures.output,

@@ -214,3 +214,22 @@ rl:                          # the correction environment and the trained method
     prior_u_std_floor: 0.05  # std floor of the diffusion prior in u
     prior_samples: 16        # draws of the head's Gaussian pushed into u per step (antithetic)
     checkpoint_every: 5      # rollouts between checkpoints
+
+evaluation:                  # rules evaluation_initialisations, evaluate_policy, tables (README, "Evaluation")
+  episodes_per_seed: 40      # randomised initialisations per seed and split (the same 40 for every method of a seed)
+  splits: [val, train]       # val: held-out clips (Tables 1-3); train: the training clips, reported separately
+  scene_pool: 1000           # scene indices drawn from 0..pool-1 (layout, goal jitter and payload of that clip)
+  teacher_samples: 64        # S teacher samples per scored window (>= 64)
+  teacher_stride: 8          # score every 8th window (and the last); 1 = every window
+  parallel_envs: 20          # episodes stepped in lockstep per job
+  high_risk_rho: 0.5         # an episode is high-risk if any window has teacher rho >= this
+  deviation_scale_m: 0.10    # key-body deviation that counts as a fully failed step
+  path_scale_m: 0.5          # locomotion goal error that counts as fully failed
+  goal_tolerance_m: 0.05     # task objective: a hand within this beyond the target region's radius
+  path_tolerance_m: 0.5      # task objective (locomotion): final pelvis within this of the demonstration's end
+  tables:                    # which methods (and RTO) each of the paper's tables has, in column order
+    table1: [rto, spo, ppo, proposed]
+    table2: [spo, ppo, proposed]
+    table3: [no_subject, proposed]
+  labels: {rto: RTO, spo: SPO, ppo: PPO, proposed: Proposed, no_subject: W/o Subject}
+  example: {method: proposed, seed: 0}   # the before/after figure and risk timeline

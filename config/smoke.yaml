@@ -48,3 +48,7 @@ prior:
     max_pairs: 600
     figure_clips: 2
     figure_steps: 10
+evaluation:
+  episodes_per_seed: 4
+  teacher_stride: 16
+  parallel_envs: 4

@@ -118,6 +118,44 @@ def test_smoke_workflow_builds_everything(workdir):
 
 
 @pytest.mark.slow
+def test_evaluation_builds_the_papers_tables(workdir):
+    """Smoke budgets: every method x seed and RTO on the same initialisations, teacher-scored, into Tables 1-3."""
+    init = pd.read_parquet(workdir / "results/eval/initialisations.parquet")
+    assert len(init) == 4 * 2 * 2  # smoke: 4 per seed, 2 seeds, val + train
+    methods = ("rto", "spo", "ppo", "proposed", "no_subject")
+    for split in ("val", "train"):
+        for seed in (0, 1):
+            played = [pd.read_parquet(workdir / f"results/eval/{m}/seed_{seed}/{split}/episodes.parquet") for m in methods]
+            for table in played:  # the same initialisations for every method of a seed
+                assert table[["episode", "clip_id", "scene_index"]].equals(played[0][["episode", "clip_id", "scene_index"]])
+            expected = init[(init.split == split) & (init.seed == seed)].sort_values("episode")
+            assert list(played[0].clip_id) == list(expected.clip_id)
+            assert (played[0].residual_rad == 0).all()  # RTO
+            assert played[0].mean_risk.between(1, 15).all() and played[0].tail_prob.between(0, 1).all()
+    val = init[init.split == "val"].set_index(["seed", "episode"])
+    assert not val.loc[0, ["clip_id", "scene_index"]].equals(val.loc[1, ["clip_id", "scene_index"]])  # seeds draw anew
+    steps = np.load(workdir / "results/eval/proposed/seed_0/val/steps.npz")
+    episodes = pd.read_parquet(workdir / "results/eval/proposed/seed_0/val/episodes.parquet")
+    assert len(steps["episode"]) == episodes.steps.sum() and steps["qpos"].shape[1] == 35 and steps["torque"].shape[1] == 28
+    assert ((steps["window_mu"] >= 0) & (steps["window_mu"] <= 1)).all() and len(steps["window_mu"]) == episodes.windows.sum()
+    summary = json.loads((workdir / "results/eval/proposed/seed_0/val/summary.json").read_text())
+    assert summary["settings"]["samples"] == 64 and summary["episodes"] == 4
+    table1 = (workdir / "results/tables/table1.md").read_text().splitlines()
+    assert [c.strip() for c in table1[0].split("|")[1:-1]] == ["Metrics", "RTO", "SPO", "PPO", "Proposed"]
+    rows = {line.split("|")[1].strip(): [c.strip() for c in line.split("|")[2:-1]] for line in table1[2:]}
+    assert list(rows)[:6] == ["Mean risk", "Tail prob.", "Task error", "Success", "Res. mag.", "Smoothness"]
+    assert rows["Smoothness"][0] == "1.00" and rows["Res. mag."][0] == "0.000"
+    assert all(" ± " in c for c in rows["Mean risk"])  # mean ± SD over the 2 smoke seeds
+    assert "W/o Subject" in (workdir / "results/tables/table3.md").read_text()
+    numbers = pd.read_csv(workdir / "results/tables/table2.csv")
+    assert set(numbers.metric) == {"p95_risk", "high_risk"} and set(numbers.method) == {"spo", "ppo", "proposed"}
+    assert "| mean risk: Proposed < PPO < SPO < RTO |" in (workdir / "results/tables/paper_comparison.md").read_text()
+    assert (workdir / "results/tables/table1_train.tex").read_text().startswith("\\begin{table}")
+    for name in ("risk_distributions", "method_bars", "learning_curves", "before_after", "risk_timeline"):
+        assert (workdir / f"results/figures/{name}.png").stat().st_size > 10_000, name
+
+
+@pytest.mark.slow
 def test_rerun_is_a_no_op(workdir):
     result = snakemake(workdir, "all", "-n", "--configfile", "config/smoke.yaml")
     assert "Nothing to be done" in result.stdout + result.stderr
@@ -145,11 +183,13 @@ RISK_RULES = {"risk_windows", "train_teacher", "calibrate_teacher", "distill_stu
 @pytest.mark.parametrize("module, expected", [
     # imported by risk_windows (the rest of the risk stage follows from its output) and, through the risk
     # features' subject descriptors and feature spec, by observation_stats and the policies; not by the prior
-    ("risk/reba.py", RISK_RULES | {"observation_stats", "train_policy"}),
+    ("risk/reba.py", RISK_RULES | {"observation_stats", "train_policy", "evaluate_policy", "tables", "evaluation_figures"}),
     ("prior/evaluation.py", {"evaluate_prior", "prior_figure"}),
     ("risk/evaluation.py", {"evaluate_risk", "risk_calibration_figure"}),
     ("report/rto_terminations.py", {"rto_terminations_figure"}),
-    ("sim/render.py", {"postures"}),
+    ("sim/render.py", {"postures", "evaluation_figures"}),
+    ("evaluation/tables.py", {"tables", "evaluation_figures"}),
+    ("evaluation/metrics.py", {"evaluate_policy", "tables", "evaluation_figures"}),
     ("data/selection.py", None),  # clips and everything after it, not the embedded generators
 ])
 def test_touching_a_module_reruns_exactly_its_rules(moved, module, expected):

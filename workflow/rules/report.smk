@@ -1,4 +1,5 @@
-# Report stage: figures and tables (Figure 2, the retargeting check, the RTO outcomes and the risk calibration).
+# Report stage: figures and tables (Figure 2, the retargeting check, the RTO outcomes, the risk calibration, the prior,
+# Tables 1-3 and the evaluation figures), each registered for `snakemake --report` with a caption (workflow/report/).
 
 
 rule postures:
@@ -8,8 +9,9 @@ rule postures:
         humanoids=rules.humanoids.output.models,
         code=code_inputs("postures"),
     output:
-        postures="results/figures/postures.png",
-        check="results/figures/retarget_check.png",
+        postures=report("results/figures/postures.png", caption="../report/postures.rst", category="Data and physics"),
+        check=report("results/figures/retarget_check.png", caption="../report/retarget_check.rst",
+                     category="Data and physics"),
     log:
         "logs/report/postures.log",
     threads: 1
@@ -26,7 +28,8 @@ rule rto_terminations_figure:
         rollouts=rules.reference_rollouts.output.rollouts,
         code=code_inputs("rto_terminations_figure"),
     output:
-        figure="results/figures/rto_terminations.png",
+        figure=report("results/figures/rto_terminations.png", caption="../report/rto_terminations.rst",
+                      category="Data and physics"),
     params:
         safety=config["safety"],
     log:
@@ -46,7 +49,7 @@ rule risk_calibration_figure:
         arrays=rules.evaluate_risk.output.arrays,
         code=code_inputs("risk_calibration_figure"),
     output:
-        figure="results/figures/risk_calibration.png",
+        figure=report("results/figures/risk_calibration.png", caption="../report/risk_calibration.rst", category="Risk"),
     log:
         "logs/report/risk_calibration_figure.log",
     threads: 1
@@ -64,7 +67,8 @@ rule prior_figure:
         report=rules.evaluate_prior.output.report,
         code=code_inputs("prior_figure"),
     output:
-        figure="results/figures/prior_continuations.png",
+        figure=report("results/figures/prior_continuations.png", caption="../report/prior_continuations.rst",
+                      category="Motion prior"),
     log:
         "logs/report/prior_figure.log",
     threads: 1
@@ -73,3 +77,80 @@ rule prior_figure:
         runtime=5,  # minutes: a few seconds (no benchmark: light rule)
     script:
         "../scripts/prior_figure.py"
+
+
+def table_outputs():
+    """Every file of the tables rule, by name: ``<table><_split>_<ext>`` (the val split has no suffix)."""
+    outputs = {}
+    for split in SPLITS:
+        suffix = "" if split == "val" else f"_{split}"
+        for name in ("table1", "table2", "table3", "extra"):
+            for ext in ("csv", "md", "tex"):
+                path = f"results/tables/{name}{suffix}.{ext}"
+                caption = f"../report/{name}.rst" if name != "extra" else "../report/extra.rst"
+                outputs[f"{name}{suffix}_{ext}"] = (report(path, caption=caption, category="Evaluation",
+                                                           subcategory=f"Tables ({split} split)")
+                                                    if ext == "md" else path)
+        for name in ("categories", "terminations"):
+            outputs[f"{name}{suffix}"] = report(f"results/tables/{name}{suffix}.md", caption=f"../report/{name}.rst",
+                                                category="Evaluation", subcategory=f"Tables ({split} split)")
+    if "val" in SPLITS:
+        outputs["paper_comparison"] = report("results/tables/paper_comparison.md",
+                                             caption="../report/paper_comparison.rst", category="Evaluation",
+                                             subcategory="Tables (val split)")
+    return outputs
+
+
+rule tables:
+    """The paper's Tables 1-3 (mean +- SD across seeds), per-category and termination tables, the paper comparison."""
+    input:
+        summaries=evaluations("summary"),
+        episodes=evaluations("episodes"),
+        code=code_inputs("tables"),
+    output:
+        **table_outputs(),
+    params:
+        evaluation=EVALUATION,
+    log:
+        "logs/report/tables.log",
+    threads: 1
+    resources:
+        mem_mb=2000,
+        runtime=5,  # minutes: seconds (no benchmark: light rule)
+    script:
+        "../scripts/tables.py"
+
+
+rule evaluation_figures:
+    """Risk distributions, method bars, learning curves, a before/after render and its risk timeline."""
+    input:
+        summaries=evaluations("summary"),
+        steps=evaluations("steps", splits=["val"]),
+        episodes=evaluations("episodes", splits=["val"]),
+        progress=expand("results/rl/{method}/seed_{seed}/progress.csv", method=METHODS, seed=SEEDS),
+        humanoids=rules.humanoids.output.models,
+        code=code_inputs("evaluation_figures"),
+    output:
+        risk_distributions=report("results/figures/risk_distributions.png", caption="../report/risk_distributions.rst",
+                                  category="Evaluation", subcategory="Figures"),
+        method_bars=report("results/figures/method_bars.png", caption="../report/method_bars.rst",
+                           category="Evaluation", subcategory="Figures"),
+        learning_curves=report("results/figures/learning_curves.png", caption="../report/learning_curves.rst",
+                               category="RL", subcategory="Training"),
+        before_after=report("results/figures/before_after.png", caption="../report/before_after.rst",
+                            category="Evaluation", subcategory="Figures"),
+        risk_timeline=report("results/figures/risk_timeline.png", caption="../report/risk_timeline.rst",
+                             category="Evaluation", subcategory="Figures"),
+    params:
+        evaluation=EVALUATION,
+        methods=METHODS,
+        seeds=SEEDS,
+        tail_threshold=config["risk"]["tail_threshold"],
+    log:
+        "logs/report/evaluation_figures.log",
+    threads: 1
+    resources:
+        mem_mb=3000,
+        runtime=5,  # minutes: seconds (no benchmark: light rule)
+    script:
+        "../scripts/evaluation_figures.py"

@@ -370,4 +370,45 @@ properties:
           figure_clips: {type: integer, minimum: 1, default: 3}
           figure_steps: {type: integer, minimum: 1, default: 30}
           figure_start: {type: integer, minimum: 0, default: 60}
+  evaluation:
+    type: object
+    additionalProperties: false
+    default: {}
+    properties:
+      episodes_per_seed: {type: integer, minimum: 1, default: 40}
+      splits:
+        type: array
+        items: {type: string, enum: [val, train, test]}
+        minItems: 1
+        uniqueItems: true
+        default: [val, train]
+      scene_pool: {type: integer, minimum: 1, default: 1000}
+      teacher_samples: {type: integer, minimum: 64, default: 64}
+      teacher_stride: {type: integer, minimum: 1, default: 8}
+      parallel_envs: {type: integer, minimum: 1, default: 20}
+      high_risk_rho: {type: number, minimum: 0, maximum: 1, default: 0.5}
+      deviation_scale_m: {type: number, exclusiveMinimum: 0, default: 0.1}
+      path_scale_m: {type: number, exclusiveMinimum: 0, default: 0.5}
+      goal_tolerance_m: {type: number, minimum: 0, default: 0.05}
+      path_tolerance_m: {type: number, minimum: 0, default: 0.5}
+      tables:
+        type: object
+        additionalProperties: false
+        default: {table1: [rto, spo, ppo, proposed], table2: [spo, ppo, proposed], table3: [no_subject, proposed]}
+        properties:
+          table1: {type: array, items: {type: string}}
+          table2: {type: array, items: {type: string}}
+          table3: {type: array, items: {type: string}}
+          extra: {type: array, items: {type: string}}
+      labels:
+        type: object
+        additionalProperties: {type: string}
+        default: {rto: RTO, spo: SPO, ppo: PPO, proposed: Proposed, no_subject: W/o Subject}
+      example:
+        type: object
+        additionalProperties: false
+        default: {}
+        properties:
+          method: {type: string, default: proposed}
+          seed: {type: integer, minimum: 0, default: 0}
 required: [selection]

@@ -1,0 +1,89 @@
+# Evaluation stage: every method x seed and RTO on fixed randomised initialisations, teacher-scored.
+
+EVALUATION = config["evaluation"]
+EVAL_METHODS = ["rto", *METHODS]  # rto: the zero-residual baseline, evaluated per seed on the same episodes
+SPLITS = list(EVALUATION["splits"])
+
+
+rule evaluation_initialisations:
+    """The episodes of every seed and split: clip x scene index (layout and payload), the same for every method."""
+    input:
+        retarget=rules.retarget.output.index,
+        code=code_inputs("evaluation_initialisations"),
+    output:
+        table="results/eval/initialisations.parquet",
+    params:
+        evaluation={key: EVALUATION[key] for key in ("episodes_per_seed", "splits", "scene_pool")},
+        seeds=SEEDS,
+        seed=config["seed"],
+    log:
+        "logs/eval/evaluation_initialisations.log",
+    threads: 1
+    resources:
+        mem_mb=1000,
+        runtime=5,  # minutes: a second (no benchmark: light rule)
+    script:
+        "../scripts/evaluation_initialisations.py"
+
+
+def evaluated_model(wildcards):
+    """The policy file an evaluation job plays (none for RTO)."""
+    if wildcards.method == "rto":
+        return []
+    return f"results/rl/{wildcards.method}/seed_{wildcards.seed}/model.zip"
+
+
+# minutes per evaluation job: about 50 s on the default config with two jobs on 2 cores
+# (benchmarks/eval/evaluate_policy/), x3 margin, at least 5
+EVAL_MINUTES = max(5, int(3 * EVALUATION["episodes_per_seed"] * 1.3 / 60) + 1)
+
+
+rule evaluate_policy:
+    """One method (or RTO) x seed x split: deterministic episodes recorded step by step, windows scored by the teacher."""
+    input:
+        initialisations=rules.evaluation_initialisations.output.table,
+        teacher=rules.train_teacher.output.teacher,
+        calibration=rules.calibrate_teacher.output.calibration,
+        student=rules.distill_student.output.student,
+        stats=rules.observation_stats.output.stats,
+        retarget=rules.retarget.output.index,
+        subjects=rules.subjects.output.table,
+        humanoids=rules.humanoids.output.models,
+        model=evaluated_model,
+        code=code_inputs("evaluate_policy"),
+    output:
+        episodes="results/eval/{method}/seed_{seed}/{split}/episodes.parquet",
+        steps="results/eval/{method}/seed_{seed}/{split}/steps.npz",
+        summary="results/eval/{method}/seed_{seed}/{split}/summary.json",
+    wildcard_constraints:
+        method="|".join(EVAL_METHODS),
+        seed=r"\d+",
+        split="|".join(SPLITS),
+    params:
+        config={key: config[key] for key in ("evaluation", "rl", "risk", "safety", "scenes", "seed")},
+    log:
+        "logs/eval/evaluate_policy/{method}_seed_{seed}_{split}.log",
+    benchmark:
+        "benchmarks/eval/evaluate_policy/{method}_seed_{seed}_{split}.tsv"
+    threads: 1
+    resources:
+        mem_mb=3000,
+        runtime=EVAL_MINUTES,  # from evaluation.episodes_per_seed (above)
+    script:
+        "../scripts/evaluate_policy.py"
+
+
+def evaluations(kind="summary", methods=EVAL_METHODS, splits=SPLITS):
+    """The evaluation files of ``kind`` (summary, episodes, steps) of ``methods`` x every seed x ``splits``."""
+    extension = {"summary": "json", "episodes": "parquet", "steps": "npz"}[kind]
+    return expand(f"results/eval/{{method}}/seed_{{seed}}/{{split}}/{kind}.{extension}", method=methods, seed=SEEDS,
+                  split=splits)
+
+
+for _method in EVAL_METHODS:  # one target per method: `snakemake --cores 2 evaluate_<method>`
+
+    rule:
+        name:
+            f"evaluate_{_method}"
+        input:
+            evaluations("summary", [_method]),
