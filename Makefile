@@ -6,10 +6,15 @@ PY := $(VENV)/bin/python
 CORES ?= 2
 STAMP := $(VENV)/.ergorl-installed
 
-.PHONY: all test test-slurm setup system-deps lint clean
+.PHONY: all report test test-slurm setup system-deps lint clean
 
 all: setup
 	$(VENV)/bin/snakemake --cores $(CORES) all
+	$(VENV)/bin/snakemake --report results/report.html
+
+# The HTML report of a finished run: every figure and table with its caption (results/report.html).
+report: setup
+	$(VENV)/bin/snakemake --report results/report.html
 
 # The SLURM integration test runs inside a one-node SLURM cluster that scripts/local_slurm.sh brings up
 # (root, Debian) and always takes down again; elsewhere it is skipped and the reason printed (-rs).

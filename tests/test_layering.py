@@ -10,8 +10,9 @@ from test_workflow import REPO
 PACKAGE = REPO / "src" / "ergorl"
 # Earlier layers first. Top-level modules (errors, rates, jobs, ...) are the base; the embedded
 # stand-in writes through the data stage's format writers, so it comes after data and body;
-# the CLI sits on top of everything.
-LAYERS = ["<base>", "smpl", "data", "body", "embedded", "sim", "risk", "prior", "rl", "report", "cli"]
+# evaluation plays the trained policies; report draws every stage's files; `ergorl correct` runs the whole
+# pipeline on a user's recording; the CLI sits on top of everything.
+LAYERS = ["<base>", "smpl", "data", "body", "embedded", "sim", "risk", "prior", "rl", "evaluation", "report", "correct", "cli"]
 
 
 def layer_of(module: str) -> str:

@@ -58,3 +58,41 @@ def subject_overrides():
     if config["subjects"]["overrides_tsv"]:
         return config["subjects"]["overrides_tsv"]
     return f"{EMBEDDED}/subject_overrides.tsv" if USE_EMBEDDED_DATA else []
+
+
+def evaluated_model(wildcards):
+    """The policy file an evaluation job plays (none for RTO)."""
+    if wildcards.method == "rto":
+        return []
+    return f"results/rl/{wildcards.method}/seed_{wildcards.seed}/model.zip"
+
+
+def evaluations(kind="summary", methods=None, splits=None):
+    """The evaluation files of ``kind`` (summary, episodes, steps) of ``methods`` (default: RTO and every
+    method) x every seed x ``splits`` (default: evaluation.splits); EVAL_METHODS, SEEDS, SPLITS: the rule files'."""
+    methods, splits = methods or EVAL_METHODS, splits or SPLITS
+    extension = {"summary": "json", "episodes": "parquet", "steps": "npz"}[kind]
+    return expand(f"results/eval/{{method}}/seed_{{seed}}/{{split}}/{kind}.{extension}", method=methods, seed=SEEDS,
+                  split=splits)
+
+
+def table_outputs():
+    """Every file of the tables rule, by name: ``<table><_split>_<ext>`` (the val split has no suffix)."""
+    outputs = {}
+    for split in SPLITS:
+        suffix = "" if split == "val" else f"_{split}"
+        for name in ("table1", "table2", "table3", "extra"):
+            for ext in ("csv", "md", "tex"):
+                path = f"results/tables/{name}{suffix}.{ext}"
+                caption = f"../report/{name}.rst"
+                outputs[f"{name}{suffix}_{ext}"] = (report(path, caption=caption, category="Evaluation",
+                                                           subcategory=f"Tables ({split} split)")
+                                                    if ext == "md" else path)
+        for name in ("categories", "terminations"):
+            outputs[f"{name}{suffix}"] = report(f"results/tables/{name}{suffix}.md", caption=f"../report/{name}.rst",
+                                                category="Evaluation", subcategory=f"Tables ({split} split)")
+    if "val" in SPLITS:
+        outputs["paper_comparison"] = report("results/tables/paper_comparison.md",
+                                             caption="../report/paper_comparison.rst", category="Evaluation",
+                                             subcategory="Tables (val split)")
+    return outputs

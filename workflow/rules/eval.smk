@@ -26,13 +26,6 @@ rule evaluation_initialisations:
         "../scripts/evaluation_initialisations.py"
 
 
-def evaluated_model(wildcards):
-    """The policy file an evaluation job plays (none for RTO)."""
-    if wildcards.method == "rto":
-        return []
-    return f"results/rl/{wildcards.method}/seed_{wildcards.seed}/model.zip"
-
-
 # minutes per evaluation job: about 50 s on the default config with two jobs on 2 cores
 # (benchmarks/eval/evaluate_policy/), x3 margin, at least 5
 EVAL_MINUTES = max(5, int(3 * EVALUATION["episodes_per_seed"] * 1.3 / 60) + 1)
@@ -71,13 +64,6 @@ rule evaluate_policy:
         runtime=EVAL_MINUTES,  # from evaluation.episodes_per_seed (above)
     script:
         "../scripts/evaluate_policy.py"
-
-
-def evaluations(kind="summary", methods=EVAL_METHODS, splits=SPLITS):
-    """The evaluation files of ``kind`` (summary, episodes, steps) of ``methods`` x every seed x ``splits``."""
-    extension = {"summary": "json", "episodes": "parquet", "steps": "npz"}[kind]
-    return expand(f"results/eval/{{method}}/seed_{{seed}}/{{split}}/{kind}.{extension}", method=methods, seed=SEEDS,
-                  split=splits)
 
 
 for _method in EVAL_METHODS:  # one target per method: `snakemake --cores 2 evaluate_<method>`

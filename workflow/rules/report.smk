@@ -79,28 +79,6 @@ rule prior_figure:
         "../scripts/prior_figure.py"
 
 
-def table_outputs():
-    """Every file of the tables rule, by name: ``<table><_split>_<ext>`` (the val split has no suffix)."""
-    outputs = {}
-    for split in SPLITS:
-        suffix = "" if split == "val" else f"_{split}"
-        for name in ("table1", "table2", "table3", "extra"):
-            for ext in ("csv", "md", "tex"):
-                path = f"results/tables/{name}{suffix}.{ext}"
-                caption = f"../report/{name}.rst" if name != "extra" else "../report/extra.rst"
-                outputs[f"{name}{suffix}_{ext}"] = (report(path, caption=caption, category="Evaluation",
-                                                           subcategory=f"Tables ({split} split)")
-                                                    if ext == "md" else path)
-        for name in ("categories", "terminations"):
-            outputs[f"{name}{suffix}"] = report(f"results/tables/{name}{suffix}.md", caption=f"../report/{name}.rst",
-                                                category="Evaluation", subcategory=f"Tables ({split} split)")
-    if "val" in SPLITS:
-        outputs["paper_comparison"] = report("results/tables/paper_comparison.md",
-                                             caption="../report/paper_comparison.rst", category="Evaluation",
-                                             subcategory="Tables (val split)")
-    return outputs
-
-
 rule tables:
     """The paper's Tables 1-3 (mean +- SD across seeds), per-category and termination tables, the paper comparison."""
     input:

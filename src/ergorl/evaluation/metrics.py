@@ -24,10 +24,10 @@ the clip's end, 240 for an 8 s clip), n <= T the executed steps and W the scored
 * **residual magnitude**: mean |a| (rad) of the applied residual over executed steps and joints.
 * **jerk**: mean squared third difference of the realised hinge angles / dt^3 (rad^2 / s^6);
   smoothness is a policy's mean jerk over a seed's episodes divided by RTO's on the same
-  initialisations (:func:`seed_summary`), so RTO is exactly 1.00.
+  initialisations (:func:`with_smoothness`), so RTO is exactly 1.00.
 * **effort**: mean ||tau||^2 (N^2 m^2) of the actuator torques over executed steps.
 
-Per seed (:func:`seed_summary`): the episode metrics' means, P95 risk (the 95th percentile of
+Per seed (:func:`seed_summary`, then :func:`with_smoothness`): the episode metrics' means, P95 risk (the 95th percentile of
 the held windows' mu, REBA scale, pooled over the seed's episodes), the high-risk episode rate,
 the student's mean risk on the same windows and the mean student-teacher gap |mu_hat - mu|
 (REBA points). Across seeds (:func:`across_seeds`): mean and SD (ddof 1, as the paper's +-).

@@ -19,6 +19,7 @@ import mujoco
 import numpy as np
 import pandas as pd
 
+from ergorl.errors import ConfigError
 from ergorl.rates import CONTROL_DT_S
 from ergorl.report.canvas import plt, save_figure
 from ergorl.report.skeleton import heading_rad
@@ -170,6 +171,9 @@ def write_evaluation_figures(eval_root: str | Path, stats: Mapping[str, Mapping[
                          out["learning_curves"])
 
     method, seed = str(example["method"]), int(example["seed"])
+    if method not in methods or seed not in seeds:
+        raise ConfigError(f"evaluation.example names method {method!r} seed {seed}, but the trained methods are "
+                          f"{list(methods)} with seeds {list(seeds)}: pick one of them")
     folders = {m: root / m / f"seed_{seed}" / "val" for m in ("rto", method)}
     tables = {m: pd.read_parquet(f / "episodes.parquet") for m, f in folders.items()}
     episode = pick_example(tables["rto"], tables[method])
