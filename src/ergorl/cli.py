@@ -6,6 +6,8 @@ command holds the tools around it.
 subcommands:
   data inspect PATH...   summarise AMASS .npz, BABEL .json, and the workflow's clip and
                          reference .npz files; exits 1 if any path failed
+  correct MOTION ...     a worker's recorded motion in, a personalised lower-risk executable
+                         motion, its risk report and plain-words advice out
 """
 
 from __future__ import annotations
@@ -36,6 +38,75 @@ def _inspect(args: argparse.Namespace) -> int:
     return 1 if failed else 0
 
 
+def _correct(args: argparse.Namespace) -> int:
+    """Correct one recording with the workflow's trained policy; write the output folder atomically."""
+    import os
+    import tempfile
+    from pathlib import Path
+
+    os.environ.setdefault("MUJOCO_GL", "egl")  # offscreen rendering, before anything imports mujoco
+    from ergorl.correct.configs import workflow_config
+    from ergorl.correct.outputs import check_output, write_outputs
+    from ergorl.correct.pipeline import CorrectionRequest, run_correction
+
+    if not args.verbose:
+        logging.getLogger("ergorl").setLevel(logging.INFO)  # progress of the stages (tqdm shows the episodes)
+    workdir = Path(args.workdir)
+    out = Path(args.out) if args.out else Path(f"{Path(args.motion).name.split('.')[0]}_corrected")
+    check_output(out, args.force)
+    config = workflow_config(workdir, [args.config] if args.config else [])
+    request = CorrectionRequest(
+        motion=Path(args.motion), config=config, workdir=workdir,
+        subject_file=Path(args.subject) if args.subject else None, subject_id=args.subject_id,
+        policy=Path(args.policy) if args.policy else None, task=args.task, payload_kg=args.payload_kg,
+        start_s=args.start_s, duration_s=args.duration_s)
+    with tempfile.TemporaryDirectory(prefix="ergorl-correct-") as work:
+        result = run_correction(request, Path(work))
+        summary = write_outputs(result, out, threshold_deg=args.advice_threshold_deg, gif=not args.no_gif)
+    o, k = summary["original"], summary["corrected"]
+    load = ", ".join(f"{kg:.1f}" for kg in summary["payload_kg"])
+    print(f"corrected {len(result.clips)} clip(s) of {args.motion} ({result.category}, payload {load} kg) "
+          f"with {result.policy.method} seed {result.policy.seed}")
+    print(f"mean risk (REBA) {o['mean_risk']:.2f} -> {k['mean_risk']:.2f}, tail probability {o['tail_prob']:.3f} -> "
+          f"{k['tail_prob']:.3f}, peak L5/S1 {o['peak_l5s1_n'] / 1000:.2f} -> {k['peak_l5s1_n'] / 1000:.2f} kN, "
+          f"clips succeeded {o['clips_succeeded']} -> {k['clips_succeeded']} of {len(result.clips)}")
+    print(f"outputs in {out}: corrected.npz, corrected_smpl.npz, report.json, risk_timeline.png, "
+          f"{'comparison.gif, ' if not args.no_gif else ''}advice.md, humanoid.xml")
+    return 0
+
+
+def _add_correct(commands: argparse._SubParsersAction) -> None:
+    correct = commands.add_parser(
+        "correct", help="correct a recorded task motion: lower-risk, executable, personalised",
+        description="Correct MOTION (an AMASS .npz, SMPL+H or SMPL-X, any frame rate) for SUBJECT with the "
+                    "workflow's trained residual policy, in consecutive 8 s clips. Run it in the workflow directory "
+                    "after the workflow (it reads results/); writes corrected.npz, corrected_smpl.npz, report.json, "
+                    "risk_timeline.png, comparison.gif, advice.md and humanoid.xml into --out.")
+    correct.add_argument("motion", metavar="MOTION", help="AMASS .npz (*_poses.npz or *_stageii.npz)")
+    who = correct.add_argument_group("subject (one of them, or both to pick a row of a multi-row TSV)")
+    who.add_argument("--subject", metavar="FILE",
+                     help="YAML or one-row TSV: stature_m, mass_kg, sex (male/female/neutral); optional "
+                          "strength_index, rom_*_deg, subject_id")
+    who.add_argument("--subject-id", metavar="ID", help="a subject of results/subjects/subjects.parquet")
+    correct.add_argument("--policy", metavar="DIR", help="results/rl/<method>/seed_<k> or results/rl/<method> (its "
+                         "best validation seed); default: results/rl/proposed")
+    correct.add_argument("--task", metavar="CATEGORY", help="task category (e.g. stoop_bend, crouch, reach, overhead, "
+                         "turning_locomotion); default: inferred from the motion")
+    correct.add_argument("--payload-kg", type=float, metavar="KG", help="load carried at the hands (default: the "
+                         "workflow's demo-loads table for its own recordings, else none)")
+    correct.add_argument("--start-s", type=float, metavar="S", help="start of the span to correct (s)")
+    correct.add_argument("--duration-s", type=float, metavar="S", help="length of the span to correct (s)")
+    correct.add_argument("--out", metavar="DIR", help="output folder (default: <MOTION name>_corrected)")
+    correct.add_argument("--force", action="store_true", help="replace an existing --out (once the new one is complete)")
+    correct.add_argument("--config", metavar="FILE", help="config file updating config/config.yaml of the workflow "
+                         "directory, as snakemake --configfile does (e.g. config/smoke.yaml)")
+    correct.add_argument("--workdir", default=".", metavar="DIR", help="the workflow directory (default: .)")
+    correct.add_argument("--advice-threshold-deg", type=float, default=2.0, metavar="DEG",
+                         help="smallest joint correction the advice names (default 2)")
+    correct.add_argument("--no-gif", action="store_true", help="skip the rendered comparison.gif")
+    correct.set_defaults(func=_correct)
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="ergorl", description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -52,6 +123,7 @@ def build_parser() -> argparse.ArgumentParser:
                     "the exit status is 1 if any failed.")
     inspect.add_argument("paths", nargs="+", metavar="PATH")
     inspect.set_defaults(func=_inspect)
+    _add_correct(commands)
     return parser
 
 

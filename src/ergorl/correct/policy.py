@@ -1,0 +1,115 @@
+"""Which trained policy corrects the motion, and its checks.
+
+``--policy`` names a seed folder (``results/rl/<method>/seed_<k>/``, holding ``model.zip``), a
+``model.zip`` in one, or a method folder (``results/rl/<method>/``: its best seed). The method is
+the folder's name and must be an entry of ``rl.methods`` (its switches fix the observation
+layout: ``proposed`` observes the subject descriptors, ``no_subject`` does not). The best seed is
+the one with the highest success in ``results/eval/<method>/seed_<k>/val/summary.json``
+(ties: the lower seed), or seed 0 without evaluations.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import re
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ergorl.errors import ConfigError, DataFormatError
+
+log = logging.getLogger(__name__)
+
+DEFAULT_METHOD = "proposed"
+MODEL_FILE = "model.zip"
+_SEED = re.compile(r"^seed_(\d+)$")
+
+
+@dataclass(frozen=True)
+class PolicyChoice:
+    """A trained policy: its file, method and seed, and why it was chosen."""
+
+    model: Path
+    method: str
+    seed: int
+    reason: str
+
+
+def _seed_of(folder: Path) -> int | None:
+    match = _SEED.match(folder.name)
+    return int(match.group(1)) if match else None
+
+
+def _val_success(eval_root: Path, method: str, seed: int) -> float | None:
+    path = eval_root / method / f"seed_{seed}" / "val" / "summary.json"
+    if not path.is_file():
+        return None
+    try:
+        return float(json.loads(path.read_text())["metrics"]["success"])
+    except (OSError, ValueError, KeyError, TypeError) as exc:
+        log.warning("%s: unreadable evaluation summary (%s); not used to pick the seed", path, exc)
+        return None
+
+
+def best_seed(method_dir: Path, eval_root: Path) -> PolicyChoice:
+    """The seed folder of ``method_dir`` with the highest validation success (module docstring)."""
+    seeds = sorted(s for s in (_seed_of(p) for p in method_dir.glob("seed_*") if (p / MODEL_FILE).is_file())
+                   if s is not None)
+    if not seeds:
+        raise ConfigError(f"{method_dir}: no trained policy (no seed_<k>/{MODEL_FILE}); run the workflow's "
+                          f"train_{method_dir.name} jobs, or give --policy a seed folder")
+    method = method_dir.name
+    scores = {s: _val_success(eval_root, method, s) for s in seeds}
+    scored = {s: v for s, v in scores.items() if v is not None}
+    if scored:
+        seed = max(scored, key=lambda s: (scored[s], -s))
+        reason = f"highest validation success {scored[seed]:.3f} of seeds {sorted(scored)}"
+    else:
+        seed = 0 if 0 in seeds else seeds[0]
+        reason = "no validation summaries: the first seed"
+    return PolicyChoice(method_dir / f"seed_{seed}" / MODEL_FILE, method, seed, reason)
+
+
+def choose_policy(policy: str | Path | None, rl_root: Path, eval_root: Path, methods: dict[str, Any]) -> PolicyChoice:
+    """The policy of ``--policy`` (default: the proposed method's best seed under ``rl_root``)."""
+    if policy is None:
+        path = rl_root / DEFAULT_METHOD
+    else:
+        path = Path(policy)
+    if path.is_file():
+        if path.suffix != ".zip":
+            raise DataFormatError(path, "not a policy file", f"give a seed folder holding {MODEL_FILE}, or the {MODEL_FILE}")
+        folder = path.parent
+        choice = PolicyChoice(path, folder.parent.name, _seed_of(folder) or 0, "given")
+    elif (path / MODEL_FILE).is_file():
+        choice = PolicyChoice(path / MODEL_FILE, path.parent.name, _seed_of(path) or 0, "given")
+    elif path.is_dir():
+        choice = best_seed(path, eval_root)
+    else:
+        raise ConfigError(f"--policy {path}: no such policy folder or file; give results/rl/<method>/seed_<k> "
+                          f"(holding {MODEL_FILE}) or results/rl/<method>, after the workflow trained it")
+    if choice.method not in methods:
+        raise ConfigError(f"--policy {path}: its method {choice.method!r} (the folder name) is not in rl.methods "
+                          f"({', '.join(methods)}); keep the workflow's layout results/rl/<method>/seed_<k>")
+    log.info("policy %s (method %s, seed %d: %s)", choice.model, choice.method, choice.seed, choice.reason)
+    return choice
+
+
+def load_policy(choice: PolicyChoice, observation_dim: int) -> Any:
+    """The :class:`~ergorl.rl.kl_ppo.PriorKLPPO` of ``choice`` on the CPU, refused when its
+    observation size is not the environment's (another method's layout or another config)."""
+    from ergorl.rl.kl_ppo import PriorKLPPO  # heavy (torch, SB3): only when a policy runs
+
+    try:
+        model = PriorKLPPO.load(choice.model, device="cpu")
+    except Exception as exc:  # SB3 raises many kinds for a damaged or foreign zip
+        raise DataFormatError(choice.model, f"not a loadable policy ({type(exc).__name__}: {exc})",
+                              "retrain it with the workflow's train_policy rule") from exc
+    expected = int(np.prod(model.observation_space.shape))
+    if expected != observation_dim:
+        raise ConfigError(f"{choice.model}: the policy observes {expected} values but method {choice.method!r} of this "
+                          f"config gives {observation_dim}; use the config the policy was trained with (--config)")
+    return model
