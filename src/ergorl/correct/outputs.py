@@ -207,9 +207,16 @@ def write_timeline(result: CorrectionResult, path: Path) -> Path:
     from ergorl.report.evaluation_figures import plot_risk_timeline
 
     def run(scores: Callable[[ClipResult], Any]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        offset = result.recording.offset_frames  # steps on the recording's clock
-        steps = _cat([offset + c.clip.start + scores(c).step for c in result.clips])
-        return steps, _cat([scores(c).mu for c in result.clips]), _cat([scores(c).rho for c in result.clips])
+        """Steps on the recording's clock, mu and rho; a NaN after each clip, so that a clip that
+        ended early is not joined to the next by a line."""
+        offset = result.recording.offset_frames
+        steps, mu, rho = [], [], []
+        for c in result.clips:
+            s = scores(c)
+            steps += [offset + c.clip.start + s.step, [offset + c.clip.start + s.step[-1] + 1]]
+            mu += [s.mu, [np.nan]]
+            rho += [s.rho, [np.nan]]
+        return _cat(steps), _cat(mu), _cat(rho)
 
     method = result.policy.method
     runs = {"rto": run(lambda c: c.original_scores), method: run(lambda c: c.corrected_scores)}

@@ -79,14 +79,14 @@ def plot_learning_curves(progress: Mapping[tuple[str, int], pd.DataFrame], label
     fig, axes = plt.subplots(1, len(LEARNING_COLUMNS), figsize=(4.2 * len(LEARNING_COLUMNS), 3.6))
     seen = set()
     for (method, seed), table in sorted(progress.items()):
-        steps = table["time/total_timesteps"]
+        steps = table["time/total_timesteps"] / 1000.0
         for ax, (column, title) in zip(axes, LEARNING_COLUMNS):
             if column in table:
                 rows = table[column].notna()
                 ax.plot(steps[rows], table.loc[rows, column], color=_colour(method), lw=0.9, alpha=0.75,
                         label=labels.get(method, method) if method not in seen else None)
             ax.set_title(title, fontsize=10)
-            ax.set_xlabel("environment steps")
+            ax.set_xlabel("environment steps (thousands)")
         seen.add(method)
     axes[0].legend(fontsize=8)
     fig.suptitle("Learning curves of every method x seed (training episodes)")
