@@ -26,8 +26,12 @@ rule evaluation_initialisations:
         "../scripts/evaluation_initialisations.py"
 
 
-# minutes per evaluation job: about 50 s on the default config with two jobs on 2 cores
-# (benchmarks/eval/evaluate_policy/), x3 margin, at least 5
+# minutes per evaluation job: 18-33 s measured on the default config with two jobs on 2 cores
+# (benchmarks/eval/evaluate_policy/); 3x a 1.3 s-per-episode bound, at least 5
+# the evaluation keys a job's numbers depend on (the episodes come from the initialisations table;
+# the tables' layout, labels and the figure's example do not rerun the jobs)
+EVALUATION_JOB_KEYS = ("splits", "teacher_samples", "teacher_stride", "parallel_envs", "high_risk_rho",
+                       "deviation_scale_m", "path_scale_m", "goal_tolerance_m", "path_tolerance_m")
 EVAL_MINUTES = max(5, int(3 * EVALUATION["episodes_per_seed"] * 1.3 / 60) + 1)
 
 
@@ -53,7 +57,8 @@ rule evaluate_policy:
         seed=r"\d+",
         split="|".join(SPLITS),
     params:
-        config={key: config[key] for key in ("evaluation", "rl", "risk", "safety", "scenes", "seed")},
+        config={**{key: config[key] for key in ("rl", "risk", "safety", "scenes", "seed")},
+                "evaluation": {key: EVALUATION[key] for key in EVALUATION_JOB_KEYS}},
     log:
         "logs/eval/evaluate_policy/{method}_seed_{seed}_{split}.log",
     benchmark:
