@@ -184,33 +184,33 @@ rl:                          # the correction environment and the trained method
     foot_slip_m_s: 0.10
     com_margin_m: 0.03
     task_parts: {pose: 1.0, key_bodies: 1.0, root: 1.0, goal: 1.0}
-    physics_parts: {slip: 1.0, balance: 0.0}
+    physics_parts: {slip: 1.0, balance: 1.0}   # balance: the COM margin below com_margin_m (README, "The gate")
   curriculum:                # w_k(t), piecewise linear in the global timestep
     - {step: 0, task: 0.6, smooth: 0.2, energy: 0.1, physics: 0.1, risk: 0.0}
     - {step: 50000, task: 0.6, smooth: 0.2, energy: 0.1, physics: 0.1, risk: 0.0}
     - {step: 150000, task: 0.4, smooth: 0.1, energy: 0.05, physics: 0.05, risk: 0.2}
   methods:                   # every trained method is one entry of switches (kl_beta: weight of the prior KL)
-    spo: {risk: false, alpha_tail: 0.0, kl_beta: 0.2}              # no risk term
-    ppo: {risk: true, alpha_tail: 0.0, kl_beta: 0.2}               # mean risk only
-    proposed: {risk: true, alpha_tail: 1.0, kl_beta: 0.2}          # mean + tail
-    no_subject: {risk: true, alpha_tail: 1.0, subject: false, kl_beta: 0.2}   # proposed without subject descriptors
+    spo: {risk: false, alpha_tail: 0.0, kl_beta: 0.02}             # no risk term
+    ppo: {risk: true, alpha_tail: 0.0, kl_beta: 0.02}              # mean risk only
+    proposed: {risk: true, alpha_tail: 1.0, kl_beta: 0.02}         # mean + tail
+    no_subject: {risk: true, alpha_tail: 1.0, subject: false, kl_beta: 0.02}  # proposed without subject descriptors
   seeds: 5                   # training seeds per method
   train:                     # rule train_policy (PriorKLPPO; paper hyperparameters)
     total_timesteps: 300000  # per method x seed; 4 min per job with two at once on 2 cores (measured: 212-262 s)
-    n_envs: 8
-    n_steps: 512             # 8 x 512 = 4096 env steps per update
+    n_envs: 16
+    n_steps: 512             # 16 x 512 = 8192 env steps per update (the paper: 4096; README, "The gate")
     batch_size: 256
     n_epochs: 10
-    learning_rate: 0.0003
+    learning_rate: 0.0001    # the paper: 3e-4 (README, "The gate")
     gamma: 0.99
     gae_lambda: 0.95
     clip_range: 0.2
-    target_kl: 0.02          # early stop of an update's epochs (null = off)
-    log_std_init: -2.5       # initial exploration: u std 0.08 (about 0.012 rad of residual)
+    target_kl: 0.01          # early stop of an update's epochs (null = off)
+    log_std_init: -1.0       # initial exploration: u std 0.37 (about 0.06 rad of residual, a third of it after the filter)
     net_arch: [256, 256]     # actor and critic MLPs after the history encoder
     frame_features: 8        # history encoder: features per history frame
     prior: product           # KL target: product (motion prior x demonstration) | diffusion (the motion prior alone) | demonstration (N(0, prior_std^2))
-    prior_std: 0.082         # std of the demonstration prior
+    prior_std: 0.37          # std of the demonstration prior (= the initial exploration std)
     prior_u_std_floor: 0.05  # std floor of the diffusion prior in u
     prior_samples: 16        # draws of the head's Gaussian pushed into u per step (antithetic)
     checkpoint_every: 5      # rollouts between checkpoints

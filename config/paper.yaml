@@ -10,7 +10,7 @@ prior:
 rl:
   train:
     total_timesteps: 5000000 # per method x seed: about 70 min per job at the measured 1230 env steps/s per core
-    n_envs: 32               # 32 x 128 = 4096 env steps per update, as the paper
-    n_steps: 128
+    n_envs: 32               # 32 x 256 = 8192 env steps per update, as the default's recipe (the paper: 4096)
+    n_steps: 256
 evaluation:
   teacher_stride: 1          # every window (8x the teacher time of the default's 8): exact high-risk episode rates

@@ -50,5 +50,6 @@ prior:
     figure_steps: 10
 evaluation:
   episodes_per_seed: 4
+  splits: [val]             # the train split's tables: tests/test_evaluation.py (keeps the suite short)
   teacher_stride: 16
   parallel_envs: 4

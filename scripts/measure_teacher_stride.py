@@ -22,7 +22,7 @@ import torch
 
 from ergorl.configfile import load_config
 from ergorl.evaluation.initialisations import episodes_of, reset_options
-from ergorl.evaluation.job import RTO, _policy, metric_settings, teacher_seed
+from ergorl.evaluation.job import RTO, metric_settings, policy_of, teacher_seed
 from ergorl.evaluation.metrics import episode_metrics, held_windows, seed_summary
 from ergorl.evaluation.recorder import record_episodes
 from ergorl.evaluation.scoring import ScoringSettings, score_episodes
@@ -50,7 +50,7 @@ def main() -> None:
     method = args.method if args.method != RTO else next(iter(cfg.methods))
     batch = make_batch(method, min(20, len(rows)), config, artifacts, library=library)
     model = Path(f"results/rl/{args.method}/seed_{args.seed}/model.zip") if args.method != RTO else None
-    records = record_episodes(batch, _policy(args.method, model), reset_options(rows))
+    records = record_episodes(batch, policy_of(args.method, model, len(batch.stats.mean)), reset_options(rows))
     teacher = load_teacher("results/risk/teacher.pt", cfg.risk_spec, "results/risk/calibration.json")
     seed = teacher_seed(cfg.seed, args.seed, args.split, list(evaluation["splits"]))
     results = {}

@@ -16,7 +16,9 @@ from ergorl.evaluation.metrics import (
 )
 from ergorl.evaluation.recorder import EpisodeRecord
 from ergorl.evaluation.scoring import ScoringSettings, WindowScores, score_episodes, scored_steps
-from ergorl.evaluation.tables import CLAIMS, build_table, cell, method_statistics, paper_comparison, verdict
+from ergorl.evaluation.tables import (
+    CLAIMS, build_table, cell, method_statistics, paper_comparison, verdict, write_tables,
+)
 from ergorl.sim.tables import FREE_JOINT_NQ, KEY_SITES
 
 CATEGORIES = ("stoop_bend", "crouch", "reach", "overhead", "turning_locomotion")
@@ -223,6 +225,26 @@ def test_table1_has_the_papers_layout():
     assert list(t2.index) == ["SPO", "PPO", "Proposed"] and list(t2.columns) == ["P95 risk", "High-risk episodes"]
     t3, _ = build_table("table3", ["no_subject", "proposed"], stats, LABELS)
     assert list(t3.index) == ["Proposed"] and list(t3.columns) == ["Mean risk", "Tail prob.", "Success"]
+
+
+def test_every_split_gets_its_tables_and_only_val_the_paper_comparison(tmp_path):
+    summaries = []
+    for split, offset in (("val", 0.0), ("train", 1.0)):
+        for summary in _summaries({"rto": 10.0 + offset, "spo": 9.0, "ppo": 8.0, "proposed": 6.0, "no_subject": 7.0}):
+            summaries.append({**summary, "split": split})
+    episodes = pd.DataFrame([{"method": s["method"], "seed": s["seed"], "split": s["split"], "category": "crouch",
+                              "success": 1.0, "mean_risk": 5.0} for s in summaries])
+    evaluation = {"splits": ["val", "train"], "labels": LABELS,
+                  "tables": {"table1": ["rto", "spo", "ppo", "proposed"], "table2": ["spo", "ppo", "proposed"],
+                             "table3": ["no_subject", "proposed"]}}
+    written = {p.name for p in write_tables(summaries, episodes, evaluation, tmp_path)}
+    for name in ("table1", "table2", "table3", "extra"):
+        assert {f"{name}.md", f"{name}_train.md", f"{name}.tex", f"{name}_train.csv"} <= written
+    assert {"categories_train.md", "terminations_train.md", "paper_comparison.md"} <= written
+    assert "paper_comparison_train.md" not in written
+    assert "11.00 ± 0.10" in (tmp_path / "table1_train.md").read_text()  # the train split's own numbers
+    assert "11.00" not in (tmp_path / "table1.md").read_text()
+    assert (tmp_path / "table1_train.tex").read_text().startswith("\\begin{table}")
 
 
 def test_mean_sd_cells():

@@ -58,3 +58,23 @@ def test_it_saves_and_loads_with_its_beta(tmp_path):
     assert loaded.kl_beta == 0.3 and loaded.prior_std == 0.2 and loaded.prior is None
     with pytest.raises(ValueError, match="kl_beta"):
         PriorKLPPO("MlpPolicy", gym.make("Pendulum-v1"), kl_beta=-1.0, **KW)
+
+
+def test_the_trained_policy_loader_names_what_is_wrong(tmp_path):
+    """load_trained_policy: a saved policy loads; a missing file, a damaged zip and another
+    observation size fail by name."""
+    from ergorl.errors import ConfigError, DataFormatError
+    from ergorl.rl.trained import load_trained_policy
+
+    model = PriorKLPPO("MlpPolicy", gym.make("Pendulum-v1"), kl_beta=0.0, **KW)
+    model.save(tmp_path / "model.zip")
+    loaded = load_trained_policy(tmp_path / "model.zip", "proposed", 3)
+    obs = np.zeros((1, 3), dtype=np.float32)
+    np.testing.assert_array_equal(loaded.predict(obs, deterministic=True)[0], model.predict(obs, deterministic=True)[0])
+    with pytest.raises(ConfigError, match="no trained policy for method 'proposed'"):
+        load_trained_policy(tmp_path / "absent.zip", "proposed")
+    (tmp_path / "broken.zip").write_bytes(b"not a zip")
+    with pytest.raises(DataFormatError, match="broken.zip.*not a loadable policy"):
+        load_trained_policy(tmp_path / "broken.zip", "proposed")
+    with pytest.raises(ConfigError, match="observes 3 values but method 'spo' of this config gives 1660"):
+        load_trained_policy(tmp_path / "model.zip", "spo", 1660)

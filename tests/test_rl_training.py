@@ -80,7 +80,7 @@ def test_the_trained_policy_loads_and_acts_in_the_env(workdir):
                              make_vec_env("proposed", 2, 0, config, EnvArtifacts.under(workdir)))
     venv.training = False
     model = PriorKLPPO.load(folder / "model.zip", env=venv, device="cpu")
-    assert model.num_timesteps == config["rl"]["train"]["total_timesteps"] and model.kl_beta == 0.2
+    assert model.num_timesteps == config["rl"]["train"]["total_timesteps"] and model.kl_beta == config["rl"]["methods"]["proposed"]["kl_beta"]
     obs = venv.reset()
     actions, _ = model.predict(obs, deterministic=True)
     assert actions.shape == (2, 28) and abs(actions).max() < 1.0  # near-zero initial residual, little training

@@ -121,9 +121,9 @@ def test_smoke_workflow_builds_everything(workdir):
 def test_evaluation_builds_the_papers_tables(workdir):
     """Smoke budgets: every method x seed and RTO on the same initialisations, teacher-scored, into Tables 1-3."""
     init = pd.read_parquet(workdir / "results/eval/initialisations.parquet")
-    assert len(init) == 4 * 2 * 2  # smoke: 4 per seed, 2 seeds, val + train
+    assert len(init) == 4 * 2  # smoke: 4 per seed, 2 seeds, val only (two splits: tests/test_evaluation.py)
     methods = ("rto", "spo", "ppo", "proposed", "no_subject")
-    for split in ("val", "train"):
+    for split in ("val",):
         for seed in (0, 1):
             played = [pd.read_parquet(workdir / f"results/eval/{m}/seed_{seed}/{split}/episodes.parquet") for m in methods]
             for table in played:  # the same initialisations for every method of a seed
@@ -150,7 +150,7 @@ def test_evaluation_builds_the_papers_tables(workdir):
     numbers = pd.read_csv(workdir / "results/tables/table2.csv")
     assert set(numbers.metric) == {"p95_risk", "high_risk"} and set(numbers.method) == {"spo", "ppo", "proposed"}
     assert "| mean risk: Proposed < PPO < SPO < RTO |" in (workdir / "results/tables/paper_comparison.md").read_text()
-    assert (workdir / "results/tables/table1_train.tex").read_text().startswith("\\begin{table}")
+    assert (workdir / "results/tables/table1.tex").read_text().startswith("\\begin{table}")
     for name in ("risk_distributions", "method_bars", "learning_curves", "before_after", "risk_timeline"):
         assert (workdir / f"results/figures/{name}.png").stat().st_size > 10_000, name
 

@@ -258,7 +258,7 @@ properties:
           physics_parts:
             type: object
             additionalProperties: false
-            default: {slip: 1.0, balance: 0.0}
+            default: {slip: 1.0, balance: 1.0}
             properties:
               slip: {type: number, minimum: 0}
               balance: {type: number, minimum: 0}
@@ -297,7 +297,7 @@ properties:
             risk: {type: boolean, default: true}
             alpha_tail: {type: number, minimum: 0, default: 1.0}
             subject: {type: boolean, default: true}
-            kl_beta: {type: number, minimum: 0, default: 0.2}
+            kl_beta: {type: number, minimum: 0, default: 0.02}
       seeds: {type: integer, minimum: 1, default: 5}
       train:
         type: object
@@ -305,20 +305,20 @@ properties:
         default: {}
         properties:
           total_timesteps: {type: integer, minimum: 1, default: 300000}
-          n_envs: {type: integer, minimum: 1, default: 8}
+          n_envs: {type: integer, minimum: 1, default: 16}
           n_steps: {type: integer, minimum: 2, default: 512}
           batch_size: {type: integer, minimum: 2, default: 256}
           n_epochs: {type: integer, minimum: 1, default: 10}
-          learning_rate: {type: number, exclusiveMinimum: 0, default: 0.0003}
+          learning_rate: {type: number, exclusiveMinimum: 0, default: 0.0001}
           gamma: {type: number, exclusiveMinimum: 0, exclusiveMaximum: 1, default: 0.99}
           gae_lambda: {type: number, minimum: 0, maximum: 1, default: 0.95}
           clip_range: {type: number, exclusiveMinimum: 0, default: 0.2}
-          target_kl: {type: ["number", "null"], exclusiveMinimum: 0, default: 0.02}
-          log_std_init: {type: number, default: -2.5}
+          target_kl: {type: ["number", "null"], exclusiveMinimum: 0, default: 0.01}
+          log_std_init: {type: number, default: -1.0}
           net_arch: {type: array, items: {type: integer, minimum: 1}, minItems: 1, default: [256, 256]}
           frame_features: {type: integer, minimum: 1, default: 8}
           prior: {enum: [diffusion, product, demonstration], default: product}
-          prior_std: {type: number, exclusiveMinimum: 0, default: 0.082}
+          prior_std: {type: number, exclusiveMinimum: 0, default: 0.37}
           prior_u_std_floor: {type: number, exclusiveMinimum: 0, default: 0.05}
           prior_samples: {type: integer, minimum: 2, multipleOf: 2, default: 16}
           initial_residual:

@@ -17,9 +17,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 from ergorl.errors import ConfigError, DataFormatError
+from ergorl.rl.trained import load_trained_policy
 
 log = logging.getLogger(__name__)
 
@@ -99,17 +98,6 @@ def choose_policy(policy: str | Path | None, rl_root: Path, eval_root: Path, met
 
 
 def load_policy(choice: PolicyChoice, observation_dim: int) -> Any:
-    """The :class:`~ergorl.rl.kl_ppo.PriorKLPPO` of ``choice`` on the CPU, refused when its
-    observation size is not the environment's (another method's layout or another config)."""
-    from ergorl.rl.kl_ppo import PriorKLPPO  # heavy (torch, SB3): only when a policy runs
-
-    try:
-        model = PriorKLPPO.load(choice.model, device="cpu")
-    except Exception as exc:  # SB3 raises many kinds for a damaged or foreign zip
-        raise DataFormatError(choice.model, f"not a loadable policy ({type(exc).__name__}: {exc})",
-                              "retrain it with the workflow's train_policy rule") from exc
-    expected = int(np.prod(model.observation_space.shape))
-    if expected != observation_dim:
-        raise ConfigError(f"{choice.model}: the policy observes {expected} values but method {choice.method!r} of this "
-                          f"config gives {observation_dim}; use the config the policy was trained with (--config)")
-    return model
+    """The :class:`~ergorl.rl.kl_ppo.PriorKLPPO` of ``choice`` on the CPU, refused when damaged or
+    when its observation size is not the environment's (:func:`ergorl.rl.trained.load_trained_policy`)."""
+    return load_trained_policy(choice.model, choice.method, observation_dim)

@@ -29,7 +29,6 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from ergorl.errors import ConfigError
 from ergorl.evaluation.initialisations import episodes_of, reset_options
 from ergorl.evaluation.metrics import MetricSettings, episode_metrics, held_windows, seed_summary
 from ergorl.evaluation.recorder import STEP_ARRAYS, EpisodeRecord, record_episodes
@@ -38,6 +37,7 @@ from ergorl.risk.models import load_teacher
 from ergorl.rl.build import env_config, make_batch
 from ergorl.rl.rollout import sb3_policy, zero_policy
 from ergorl.rl.settings import EnvArtifacts, make_library
+from ergorl.rl.trained import load_trained_policy
 
 log = logging.getLogger(__name__)
 
@@ -79,14 +79,12 @@ def teacher_seed(config_seed: int, seed: int, split: str, splits: list[str]) -> 
     return int(state[0])
 
 
-def _policy(method: str, model: Path | None):
+def policy_of(method: str, model: Path | None, observation_dim: int | None = None):
+    """The deterministic policy callable of ``method``: u = 0 for RTO, else the trained ``model``
+    (:func:`ergorl.rl.trained.load_trained_policy`: a missing, damaged or mismatched file fails by name)."""
     if method == RTO:
         return zero_policy
-    from ergorl.rl.kl_ppo import PriorKLPPO
-
-    if model is None or not Path(model).exists():
-        raise ConfigError(f"no trained policy for method {method!r} at {model}: run its train_policy job first")
-    return sb3_policy(PriorKLPPO.load(model, device="cpu"), deterministic=True)
+    return sb3_policy(load_trained_policy(model, method, observation_dim), deterministic=True)
 
 
 def steps_arrays(records: list[EpisodeRecord], scores: list[WindowScores]) -> dict[str, np.ndarray]:
@@ -117,7 +115,7 @@ def evaluate_policy(config: Mapping[str, Any], method: str, seed: int, split: st
     env_method = method if method != RTO else next(iter(cfg.methods))  # RTO ignores the observation
     n_parallel = max(1, min(int(evaluation["parallel_envs"]), len(rows)))
     batch = make_batch(env_method, n_parallel, config, inputs.artifacts, library=library)
-    policy = _policy(method, inputs.model)
+    policy = policy_of(method, inputs.model, len(batch.stats.mean))
     t0 = time.perf_counter()
     records = record_episodes(batch, policy, reset_options(rows), progress=progress,
                               description=f"{method} seed {seed} {split}")

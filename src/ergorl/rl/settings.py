@@ -36,7 +36,7 @@ class Method:
     risk: bool = True  # the risk term R_risk is in the reward
     alpha_tail: float = 1.0  # weight of the tail probability rho_hat inside R_risk
     subject: bool = True  # subject descriptors in the observation
-    kl_beta: float = 0.2  # weight of KL(pi || prior) in the PPO loss (0 = plain PPO)
+    kl_beta: float = 0.02  # weight of KL(pi || prior) in the PPO loss (0 = plain PPO)
 
     @classmethod
     def from_config(cls, name: str, cfg: Mapping[str, Any]) -> "Method":
@@ -110,7 +110,7 @@ class RewardSettings:
     com_margin_m: float = 0.03  # balance: COM margin below this costs (physics term)
     task_parts: Mapping[str, float] = field(default_factory=lambda: {"pose": 1.0, "key_bodies": 1.0, "root": 1.0,
                                                                       "goal": 1.0})
-    physics_parts: Mapping[str, float] = field(default_factory=lambda: {"slip": 1.0, "balance": 0.0})
+    physics_parts: Mapping[str, float] = field(default_factory=lambda: {"slip": 1.0, "balance": 1.0})
 
     @classmethod
     def from_config(cls, cfg: Mapping[str, Any]) -> "RewardSettings":

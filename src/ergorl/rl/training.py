@@ -53,23 +53,23 @@ PRIORS = ("diffusion", "product", "demonstration")
 
 @dataclass(frozen=True)
 class TrainSettings:
-    """``rl.train``: the PPO budget and hyperparameters (paper defaults) and the checkpoints."""
+    """``rl.train``: the PPO budget and hyperparameters (the default config's; README, "The gate") and the checkpoints."""
 
     total_timesteps: int = 300_000
-    n_envs: int = 8
+    n_envs: int = 16
     n_steps: int = 512
     batch_size: int = 256
     n_epochs: int = 10
-    learning_rate: float = 3e-4
+    learning_rate: float = 1e-4
     gamma: float = 0.99
     gae_lambda: float = 0.95
     clip_range: float = 0.2
-    target_kl: float | None = 0.02
-    log_std_init: float = -2.5
+    target_kl: float | None = 0.01
+    log_std_init: float = -1.0
     net_arch: tuple[int, ...] = (256, 256)
     frame_features: int = 8
     prior: str = "product"  # "product" (diffusion x demonstration), "diffusion" or "demonstration"
-    prior_std: float = 0.082
+    prior_std: float = 0.37
     prior_u_std_floor: float = 0.05
     prior_samples: int = 16
     initial_residual: tuple[tuple[str, float], ...] = ()  # (anatomical motion, rad): the policy's starting mean
