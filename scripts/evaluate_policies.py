@@ -8,7 +8,8 @@ the corrections are. Also the last training-log row (return, episode length). Pr
 writes JSON. The workflow's own evaluation (teacher-scored, 40 initialisations per seed) is the
 evaluate_policy rule of the next stage; this is the quick check of training.
 
-Usage (after the training jobs): ``python scripts/evaluate_policies.py [--split train] [--clips 100] --out X.json``
+Usage (after the training jobs): ``python scripts/evaluate_policies.py [--split train] [--clips 100] --out X.json``;
+``--hard-clips``: the 200 episodes of issue 11's gate (README, "The gate of issue 11") instead.
 """
 
 from __future__ import annotations
@@ -57,6 +58,17 @@ def summarise(table: pd.DataFrame, wrapper: Likelihood) -> dict:
             "by_category": table.groupby("category").success.mean().round(3).to_dict()}
 
 
+STATIONARY = ("stoop_bend", "crouch", "reach", "overhead")
+GATE_SCENES = range(3, 11)  # the gate's evaluation scenes: new to the clip selection (RTO scenes 0-2)
+
+
+def hard_clip_ids(rto_rollouts: str | Path = "results/rto/rollouts.parquet", categories=STATIONARY) -> list[str]:
+    """The gate's hard clips (README, "The gate of issue 11"): the training clips of ``categories``
+    on which an RTO episode of the workflow (scenes 0-2) failed."""
+    rto = pd.read_parquet(rto_rollouts)
+    return sorted(set(rto[(rto.split == "train") & rto.category.isin(categories) & ~rto.success].clip_id))
+
+
 def _merge(base: dict, override: dict) -> dict:
     out = dict(base)
     for key, value in override.items():
@@ -87,6 +99,8 @@ def main() -> None:
     parser.add_argument("--scenes", type=int, default=2)
     parser.add_argument("--ablation", default=None,
                         help="also the policies of scripts/train_kl_ablation.py under this folder (e.g. results/ablation)")
+    parser.add_argument("--hard-clips", action="store_true",
+                        help="the gate's 200 episodes instead: the hard training clips x RTO scenes 3-10")
     parser.add_argument("--out", required=True)
     args = parser.parse_args()
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(message)s")
@@ -99,10 +113,13 @@ def main() -> None:
     cfg = env_config(config)
     artifacts = EnvArtifacts.under()
     library = make_library(cfg, artifacts, split=args.split)
-    chosen = sorted(np.random.default_rng(0).permutation(len(library))[:args.clips])
-    episodes = [{"clip_id": library.clip_ids[i], "scene_index": k, "start_frame": 0} for i in chosen
-                for k in range(args.scenes)]
-    results: dict = {"split": args.split, "episodes": len(episodes), "policies": {}}
+    if args.hard_clips:
+        episodes = [{"clip_id": c, "scene_index": k, "start_frame": 0} for c in hard_clip_ids() for k in GATE_SCENES]
+    else:
+        chosen = sorted(np.random.default_rng(0).permutation(len(library))[:args.clips])
+        episodes = [{"clip_id": library.clip_ids[i], "scene_index": k, "start_frame": 0} for i in chosen
+                    for k in range(args.scenes)]
+    results: dict = {"split": args.split, "hard_clips": args.hard_clips, "episodes": len(episodes), "policies": {}}
     for method in config["rl"]["methods"]:
         prior = load_action_space_prior("results/prior/prior.pt", artifacts.observation_stats, cfg.env,
                                         cfg.method(method))

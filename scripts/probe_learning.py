@@ -78,11 +78,10 @@ def _hard_clip_artifacts(artifacts: EnvArtifacts, categories: tuple[str, ...], o
     import dataclasses
 
     import pandas as pd
+    from evaluate_policies import hard_clip_ids
 
-    rto = pd.read_parquet("results/rto/rollouts.parquet")
-    failed = set(rto[(rto.split == "train") & rto.category.isin(categories) & ~rto.success].clip_id)
     index = pd.read_parquet(artifacts.retarget_index)
-    hard = index[index.clip_id.isin(failed)]
+    hard = index[index.clip_id.isin(hard_clip_ids(categories=categories))]
     path = out.with_suffix(".hard_index.parquet")
     hard.to_parquet(path)
     log.info("hard clips: %d training clips where RTO failed in at least one scene", len(hard))
