@@ -195,8 +195,8 @@ rl:                          # the correction environment and the trained method
     proposed: {risk: true, alpha_tail: 1.0, kl_beta: 0.02}         # mean + tail
     no_subject: {risk: true, alpha_tail: 1.0, subject: false, kl_beta: 0.02}  # proposed without subject descriptors
   seeds: 5                   # training seeds per method
-  train:                     # rule train_policy (PriorKLPPO; paper hyperparameters)
-    total_timesteps: 300000  # per method x seed; 4 min per job with two at once on 2 cores (measured: 212-262 s)
+  train:                     # rule train_policy (PriorKLPPO; the paper's hyperparameters except where noted)
+    total_timesteps: 300000  # per method x seed; 3-3.6 min per job with two at once on 2 cores (measured: 181-216 s)
     n_envs: 16
     n_steps: 512             # 16 x 512 = 8192 env steps per update (the paper: 4096; README, "The gate")
     batch_size: 256

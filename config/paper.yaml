@@ -9,7 +9,7 @@ prior:
     histories: 50000
 rl:
   train:
-    total_timesteps: 5000000 # per method x seed: about 70 min per job at the measured 1230 env steps/s per core
+    total_timesteps: 5000000 # per method x seed: about 55 min per job at the measured 1500 env steps/s per core
     n_envs: 32               # 32 x 256 = 8192 env steps per update, as the default's recipe (the paper: 4096)
     n_steps: 256
 evaluation:

@@ -30,8 +30,10 @@ SEEDS = list(range(config["rl"]["seeds"]))
 def policies(methods=METHODS):
     """The trained policies (model files) of ``methods`` x every seed."""
     return expand("results/rl/{method}/seed_{seed}/model.zip", method=methods, seed=SEEDS)
-# minutes per training job: 1230 env steps/s measured with two jobs on 2 cores (benchmarks/rl/train_policy/:
-# 243-246 s for 300k steps on the default config), x3 margin, at least 5
+
+
+# minutes per training job: 1230 env steps/s, the slowest rate measured with two jobs on 2 cores (the default
+# recipe: 181-216 s for 300k steps, about 1500 steps/s, benchmarks/rl/train_policy/), x3 margin, at least 5
 TRAIN_MINUTES = max(5, int(3 * config["rl"]["train"]["total_timesteps"] / 1230 / 60) + 1)
 
 
