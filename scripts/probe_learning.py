@@ -33,8 +33,8 @@ from ergorl.rl.callbacks import CriticWarmupCallback, CurriculumCallback
 from ergorl.rl.policy import policy_kwargs
 from ergorl.rl.rollout import run_episodes, sb3_policy, zero_policy
 from ergorl.rl.settings import EnvArtifacts, EnvConfig, make_library
+from evaluate_policies import STATIONARY, hard_clip_ids  # sibling script: the gate's clip selection
 
-STATIONARY = ("stoop_bend", "crouch", "reach", "overhead")
 log = logging.getLogger("probe")
 
 
@@ -78,7 +78,6 @@ def _hard_clip_artifacts(artifacts: EnvArtifacts, categories: tuple[str, ...], o
     import dataclasses
 
     import pandas as pd
-    from evaluate_policies import hard_clip_ids
 
     index = pd.read_parquet(artifacts.retarget_index)
     hard = index[index.clip_id.isin(hard_clip_ids(categories=categories))]

@@ -26,7 +26,7 @@ rule evaluation_initialisations:
         "../scripts/evaluation_initialisations.py"
 
 
-# minutes per evaluation job: 18-33 s measured on the default config with two jobs on 2 cores
+# minutes per evaluation job: 18-29 s measured on the default config with two jobs on 2 cores
 # (benchmarks/eval/evaluate_policy/); 3x a 1.3 s-per-episode bound, at least 5
 # the evaluation keys a job's numbers depend on (the episodes come from the initialisations table;
 # the tables' layout, labels and the figure's example do not rerun the jobs)
