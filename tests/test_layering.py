@@ -12,7 +12,7 @@ PACKAGE = REPO / "src" / "ergorl"
 # stand-in writes through the data stage's format writers, so it comes after data and body;
 # evaluation plays the trained policies; report draws every stage's files; `ergorl correct` runs the whole
 # pipeline on a user's recording; the CLI sits on top of everything.
-LAYERS = ["<base>", "smpl", "data", "body", "embedded", "sim", "risk", "prior", "rl", "evaluation", "report", "correct", "cli"]
+LAYERS = ["<base>", "smpl", "data", "body", "embedded", "sim", "risk", "static_optimisation", "prior", "rl", "evaluation", "report", "correct", "cli"]
 
 
 def layer_of(module: str) -> str:

@@ -102,6 +102,14 @@ class StaticRisk:
         ranges = model.jnt_range[[model.joint(name).id for name in JOINT_NAMES]]
         self._hinge_low, self._hinge_high = ranges[:, 0], ranges[:, 1]
 
+    def offset_box(self, reference_qpos: np.ndarray, bounds: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(low, high) hinge offsets (n_hinges,) that stay within ``bounds`` and keep the reference
+        posture plus the offset inside the joint ranges."""
+        ref = np.asarray(reference_qpos, dtype=float)[HINGE_QPOS]
+        low = np.minimum(np.maximum(-bounds, self._hinge_low - ref), 0.0)
+        high = np.maximum(np.minimum(bounds, self._hinge_high - ref), 0.0)
+        return low, high
+
     def hand_positions(self, qpos: np.ndarray) -> np.ndarray:
         """(2, 3) positions (body COMs) of the hands at ``qpos``."""
         self.data.qpos[:] = qpos

@@ -239,6 +239,11 @@ class CorrectionBatch:
         """The residual applied in the last step, (n, 28) rad."""
         return self._residual.copy()
 
+    @property
+    def cursor(self) -> np.ndarray:
+        """Every slot's current reference frame (n,): the next step targets frame ``cursor + 1``."""
+        return self._cursor.copy()
+
 
 class CorrectionEnv(gym.Env):
     """One slot of :class:`CorrectionBatch` as a gymnasium env (see the module docstring);
