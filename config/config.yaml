@@ -160,6 +160,20 @@ prior:                       # motion diffusion prior: next joint target | 32 re
     figure_steps: 30         # frames of each autoregressive continuation
     figure_start: 60
 
+static_optimisation:         # SO: lower-risk static postures per clip, the SO row and the warm start (README, "Static optimisation")
+  enabled: true
+  keyframe_stride: 16        # frames between optimised keyframes (0.53 s); PCHIP in between
+  rounds: 4                  # search rounds per keyframe, from the previous keyframe's solution
+  samples: 24                # Gaussian candidates per round
+  spread: 0.5                # first round's step SD, x each hinge's bound
+  shrink: 0.6                # spread factor per round
+  smoothness_weight: 0.5     # risk points per mean squared (change / bound) between keyframes
+  bound_scale: 1.0           # search box: this x rl.env.residual_bound_rad (<= 1 for the warm start)
+  hand_tolerance_m: 0.05     # hands within this of the reference's (the arms re-solved to hold the load)
+  balance_margin_m: 0.03     # centre of gravity this far inside the support (or the reference's margin if less)
+  categories: [stoop_bend, crouch, reach, overhead]   # others get zero offsets (SO = RTO there)
+  joint_groups: [abdomen, neck, shoulder, elbow]      # searched; legs keep the reference (README: leg offsets tip the body)
+
 rl:                          # the correction environment and the trained methods (README, "RL environment")
   env:
     residual_bound_rad:      # bound_j of a = bound_j * tanh(u), per joint group (rad)
@@ -232,8 +246,8 @@ evaluation:                  # rules evaluation_initialisations, evaluate_policy
   goal_tolerance_m: 0.05     # task objective: a hand within this beyond the target region's radius
   path_tolerance_m: 0.5      # task objective (locomotion): final pelvis within this of the demonstration's end
   tables:                    # which methods (and RTO) each of the paper's tables has, in column order
-    table1: [rto, spo, ppo, proposed]
+    table1: [rto, so, spo, ppo, proposed]
     table2: [spo, ppo, proposed]
     table3: [no_subject, proposed]
-  labels: {rto: RTO, spo: SPO, ppo: PPO, proposed: Proposed, no_subject: W/o Subject}
+  labels: {rto: RTO, so: SO, spo: SPO, ppo: PPO, proposed: Proposed, no_subject: W/o Subject}
   example: {method: proposed, seed: 0}   # the before/after figure and risk timeline

@@ -23,6 +23,10 @@ risk:
   eval:
     teacher_samples: 32
     timing_repeats: 5
+static_optimisation:
+  keyframe_stride: 60        # 5 keyframes per clip (tests need the wiring, not the optimum)
+  rounds: 2
+  samples: 8
 rl:
   seeds: 2
   train:

@@ -122,7 +122,7 @@ def test_evaluation_builds_the_papers_tables(workdir):
     """Smoke budgets: every method x seed and RTO on the same initialisations, teacher-scored, into Tables 1-3."""
     init = pd.read_parquet(workdir / "results/eval/initialisations.parquet")
     assert len(init) == 4 * 2  # smoke: 4 per seed, 2 seeds, val only (two splits: tests/test_evaluation.py)
-    methods = ("rto", "spo", "ppo", "proposed", "no_subject")
+    methods = ("rto", "so", "spo", "ppo", "proposed", "no_subject")
     for split in ("val",):
         for seed in (0, 1):
             played = [pd.read_parquet(workdir / f"results/eval/{m}/seed_{seed}/{split}/episodes.parquet") for m in methods]
@@ -141,10 +141,11 @@ def test_evaluation_builds_the_papers_tables(workdir):
     summary = json.loads((workdir / "results/eval/proposed/seed_0/val/summary.json").read_text())
     assert summary["settings"]["samples"] == 64 and summary["episodes"] == 4
     table1 = (workdir / "results/tables/table1.md").read_text().splitlines()
-    assert [c.strip() for c in table1[0].split("|")[1:-1]] == ["Metrics", "RTO", "SPO", "PPO", "Proposed"]
+    assert [c.strip() for c in table1[0].split("|")[1:-1]] == ["Metrics", "RTO", "SO", "SPO", "PPO", "Proposed"]
     rows = {line.split("|")[1].strip(): [c.strip() for c in line.split("|")[2:-1]] for line in table1[2:]}
     assert list(rows)[:6] == ["Mean risk", "Tail prob.", "Task error", "Success", "Res. mag.", "Smoothness"]
     assert rows["Smoothness"][0] == "1.00" and rows["Res. mag."][0] == "0.000"
+    assert float(rows["Res. mag."][1].split(" ")[0]) > 0  # SO: the static optimisation's offsets, tracked
     assert all(" ± " in c for c in rows["Mean risk"])  # mean ± SD over the 2 smoke seeds
     assert "W/o Subject" in (workdir / "results/tables/table3.md").read_text()
     numbers = pd.read_csv(workdir / "results/tables/table2.csv")
@@ -183,7 +184,8 @@ RISK_RULES = {"risk_windows", "train_teacher", "calibrate_teacher", "distill_stu
 @pytest.mark.parametrize("module, expected", [
     # imported by risk_windows (the rest of the risk stage follows from its output) and, through the risk
     # features' subject descriptors and feature spec, by observation_stats and the policies; not by the prior
-    ("risk/reba.py", RISK_RULES | {"observation_stats", "train_policy", "evaluate_policy", "tables", "evaluation_figures"}),
+    ("risk/reba.py", RISK_RULES | {"static_optimisation", "observation_stats", "train_policy", "evaluate_policy", "tables",
+                                   "evaluation_figures"}),
     ("prior/evaluation.py", {"evaluate_prior", "prior_figure"}),
     ("risk/evaluation.py", {"evaluate_risk", "risk_calibration_figure"}),
     ("report/rto_terminations.py", {"rto_terminations_figure"}),

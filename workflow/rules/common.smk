@@ -61,8 +61,8 @@ def subject_overrides():
 
 
 def evaluated_model(wildcards):
-    """The policy file an evaluation job plays (none for RTO)."""
-    if wildcards.method == "rto":
+    """The policy file an evaluation job plays (none for RTO and SO)."""
+    if wildcards.method in ("rto", "so"):
         return []
     return f"results/rl/{wildcards.method}/seed_{wildcards.seed}/model.zip"
 

@@ -1,7 +1,10 @@
 # Evaluation stage: every method x seed and RTO on fixed randomised initialisations, teacher-scored.
 
 EVALUATION = config["evaluation"]
-EVAL_METHODS = ["rto", *METHODS]  # rto: the zero-residual baseline, evaluated per seed on the same episodes
+# rto: the zero-residual baseline; so: the static optimisation tracked (static_optimisation.enabled);
+# both evaluated per seed on the same episodes as the methods
+BASELINES = ["rto", *(["so"] if config["static_optimisation"]["enabled"] else [])]
+EVAL_METHODS = [*BASELINES, *METHODS]
 SPLITS = list(EVALUATION["splits"])
 
 
@@ -47,6 +50,7 @@ rule evaluate_policy:
         subjects=rules.subjects.output.table,
         humanoids=rules.humanoids.output.models,
         model=evaluated_model,
+        offsets=lambda wildcards: rules.static_optimisation.output.offsets if wildcards.method == "so" else [],
         code=code_inputs("evaluate_policy"),
     output:
         episodes="results/eval/{method}/seed_{seed}/{split}/episodes.parquet",

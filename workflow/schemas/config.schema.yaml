@@ -205,6 +205,30 @@ properties:
         properties:
           teacher_samples: {type: integer, minimum: 1, default: 64}
           timing_repeats: {type: integer, minimum: 1, default: 20}
+  static_optimisation:
+    type: object
+    additionalProperties: false
+    default: {}
+    properties:
+      enabled: {type: boolean, default: true}
+      keyframe_stride: {type: integer, minimum: 1, default: 16}
+      rounds: {type: integer, minimum: 1, default: 4}
+      samples: {type: integer, minimum: 1, default: 24}
+      spread: {type: number, exclusiveMinimum: 0, default: 0.5}
+      shrink: {type: number, exclusiveMinimum: 0, maximum: 1, default: 0.6}
+      smoothness_weight: {type: number, minimum: 0, default: 0.5}
+      bound_scale: {type: number, exclusiveMinimum: 0, default: 1.0}
+      hand_tolerance_m: {type: number, exclusiveMinimum: 0, default: 0.05}
+      balance_margin_m: {type: number, minimum: 0, default: 0.03}
+      categories:
+        type: array
+        items: {type: string}
+        default: [stoop_bend, crouch, reach, overhead]
+      joint_groups:
+        type: array
+        items: {enum: [abdomen, neck, shoulder, elbow, hip, knee, ankle]}
+        minItems: 1
+        default: [abdomen, neck, shoulder, elbow]
   rl:
     type: object
     additionalProperties: false
@@ -402,7 +426,7 @@ properties:
       tables:
         type: object
         additionalProperties: false
-        default: {table1: [rto, spo, ppo, proposed], table2: [spo, ppo, proposed], table3: [no_subject, proposed]}
+        default: {table1: [rto, so, spo, ppo, proposed], table2: [spo, ppo, proposed], table3: [no_subject, proposed]}
         properties:
           table1: {type: array, items: {type: string}}
           table2: {type: array, items: {type: string}}
@@ -411,7 +435,7 @@ properties:
       labels:
         type: object
         additionalProperties: {type: string}
-        default: {rto: RTO, spo: SPO, ppo: PPO, proposed: Proposed, no_subject: W/o Subject}
+        default: {rto: RTO, so: SO, spo: SPO, ppo: PPO, proposed: Proposed, no_subject: W/o Subject}
       example:
         type: object
         additionalProperties: false

@@ -1,7 +1,8 @@
 """Rule ``evaluate_policy``: one method (or RTO) x seed x split on its fixed initialisations.
 
 Loads the initialisations of the split and seed (rule ``evaluation_initialisations``), plays
-them deterministically (the policy's mean action; RTO: u = 0) in the correction env with the
+them deterministically (the policy's mean action; RTO: u = 0; SO: the static optimisation's
+offsets, :class:`~ergorl.rl.static_targets.StaticOffsetPolicy`) in the correction env with the
 risk student, records every step (:mod:`ergorl.evaluation.recorder`), scores the windows with
 the teacher (:mod:`ergorl.evaluation.scoring`) and writes, under
 ``results/eval/{method}/seed_{seed}/{split}/``:
@@ -29,6 +30,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from ergorl.errors import ConfigError
 from ergorl.evaluation.initialisations import episodes_of, reset_options
 from ergorl.evaluation.metrics import MetricSettings, episode_metrics, held_windows, seed_summary
 from ergorl.evaluation.recorder import STEP_ARRAYS, EpisodeRecord, record_episodes
@@ -37,11 +39,15 @@ from ergorl.risk.models import load_teacher
 from ergorl.rl.build import env_config, make_batch
 from ergorl.rl.rollout import sb3_policy, zero_policy
 from ergorl.rl.settings import EnvArtifacts, make_library
+from ergorl.rl.static_targets import StaticOffsetPolicy
+from ergorl.static_optimisation.files import load_offsets
 from ergorl.rl.trained import PolicyContract, load_trained_policy
 
 log = logging.getLogger(__name__)
 
 RTO = "rto"  # the zero-residual baseline's method name in the evaluation's paths and tables
+SO = "so"  # the static optimisation tracked by the same controller (results/so/offsets.npz)
+BASELINES = (RTO, SO)
 TEACHER_STREAM = 13
 
 
@@ -53,7 +59,8 @@ class EvaluationInputs:
     teacher: Path
     calibration: Path
     artifacts: EnvArtifacts
-    model: Path | None = None  # None: RTO
+    model: Path | None = None  # None: RTO or SO
+    static_offsets: Path | None = None  # SO: the static optimisation's offsets (results/so/offsets.npz)
 
 
 @dataclass(frozen=True)
@@ -110,15 +117,20 @@ def evaluate_policy(config: Mapping[str, Any], method: str, seed: int, split: st
     (module docstring); returns the summary."""
     evaluation = config["evaluation"]
     cfg = env_config(config)
-    if method != RTO:
+    if method not in BASELINES:
         cfg.method(method)  # an unknown method fails here, naming rl.methods
     rows = episodes_of(pd.read_parquet(inputs.initialisations), split, seed)
     library = make_library(cfg, inputs.artifacts, split=split)
-    env_method = method if method != RTO else next(iter(cfg.methods))  # RTO ignores the observation
+    env_method = method if method not in BASELINES else next(iter(cfg.methods))  # baselines ignore the observation
     n_parallel = max(1, min(int(evaluation["parallel_envs"]), len(rows)))
     batch = make_batch(env_method, n_parallel, config, inputs.artifacts, library=library)
-    contract = PolicyContract.of_batch(batch, cfg.risk_spec) if method != RTO else None
-    policy = policy_of(method, inputs.model, len(batch.stats.mean), contract)
+    if method == SO:
+        if inputs.static_offsets is None:
+            raise ConfigError("method 'so' needs the static optimisation's offsets (results/so/offsets.npz)")
+        policy = StaticOffsetPolicy(batch, load_offsets(inputs.static_offsets))
+    else:
+        contract = PolicyContract.of_batch(batch, cfg.risk_spec) if method != RTO else None
+        policy = policy_of(method, inputs.model, len(batch.stats.mean), contract)
     t0 = time.perf_counter()
     records = record_episodes(batch, policy, reset_options(rows), progress=progress,
                               description=f"{method} seed {seed} {split}")

@@ -82,6 +82,8 @@ CLAIMS: tuple[Claim, ...] = (
     Claim("success: RTO < SPO < PPO < Proposed", "success", ("rto", "spo", "ppo", "proposed")),
     Claim("P95 risk: Proposed < PPO < SPO", "p95_risk", ("proposed", "ppo", "spo")),
     Claim("high-risk episodes: Proposed < PPO < SPO", "high_risk", ("proposed", "ppo", "spo")),
+    Claim("SO executes less often than Proposed (success)", "success", ("so", "proposed")),
+    Claim("Proposed reaches SO's risk or lower (mean risk)", "mean_risk", ("proposed", "so")),
     Claim("w/o subject riskier than Proposed (mean risk)", "mean_risk", ("proposed", "no_subject")),
     Claim("w/o subject riskier than Proposed (tail probability)", "tail_prob", ("proposed", "no_subject")),
 )

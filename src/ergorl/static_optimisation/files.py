@@ -32,15 +32,15 @@ class StaticOffsets:
         try:
             return self.offsets[clip_id]
         except KeyError:
-            raise DataFormatError(f"{self.path or 'static offsets'}: no clip {clip_id!r} (the file has "
-                                  f"{len(self.offsets)} clips); rerun the static_optimisation rule on this "
+            raise DataFormatError(self.path or "static offsets", f"no clip {clip_id!r} (the file has "
+                                  f"{len(self.offsets)} clips)", "rerun the static_optimisation rule on this "
                                   "retarget index") from None
 
     def check(self, joint_names: tuple[str, ...], bounds: np.ndarray | None = None) -> None:
         """Refuse another hinge order, or (``bounds``) a box wider than a policy's residual bounds."""
         if tuple(joint_names) != self.joint_names:
-            raise DataFormatError(f"{self.path}: hinge order {self.joint_names[:3]}... is not the env's "
-                                  f"{tuple(joint_names)[:3]}...; rerun the static_optimisation rule")
+            raise DataFormatError(self.path or "static offsets", f"hinge order {self.joint_names[:3]}... is not "
+                                  f"the env's {tuple(joint_names)[:3]}...", "rerun the static_optimisation rule")
         if bounds is not None and np.any(self.bounds_rad > np.asarray(bounds) + 1e-9):
             wide = [n for n, b, p in zip(self.joint_names, self.bounds_rad, bounds) if b > p + 1e-9]
             raise ConfigError(f"{self.path}: the static optimisation's box is wider than the policy's residual "
@@ -63,16 +63,17 @@ def load_offsets(path: str | Path) -> StaticOffsets:
     """Read a file written by :func:`write_offsets`; a missing or malformed file fails by name."""
     path = Path(path)
     if not path.is_file():
-        raise DataFormatError(f"{path}: no static optimisation file; run `snakemake --cores 2 static_optimisation`")
+        raise DataFormatError(path, "no static optimisation file", "run `snakemake --cores 2 static_optimisation`")
     try:
         with np.load(path) as data:
             ids, frames, stacked = data["clip_ids"], data["frames"], data["offsets"]
             names, bounds = tuple(str(n) for n in data["joint_names"]), np.asarray(data["bounds_rad"], dtype=float)
     except (KeyError, ValueError, OSError) as exc:
-        raise DataFormatError(f"{path}: not a static optimisation file ({exc}); rerun the static_optimisation rule") from exc
+        raise DataFormatError(path, f"not a static optimisation file ({exc})",
+                              "rerun the static_optimisation rule") from exc
     if int(np.sum(frames)) != len(stacked) or stacked.shape[1:] != (len(names),):
-        raise DataFormatError(f"{path}: offsets {stacked.shape} do not match frames {int(np.sum(frames))} x "
-                              f"{len(names)} hinges; rerun the static_optimisation rule")
+        raise DataFormatError(path, f"offsets {stacked.shape} do not match frames {int(np.sum(frames))} x "
+                              f"{len(names)} hinges", "rerun the static_optimisation rule")
     starts = np.concatenate([[0], np.cumsum(frames)])
     table = {str(c): stacked[starts[i]:starts[i + 1]] for i, c in enumerate(ids)}
     return StaticOffsets(table, names, bounds, path)
