@@ -203,6 +203,8 @@ rl:                          # the correction environment and the trained method
     com_margin_m: 0.03
     task_parts: {pose: 1.0, key_bodies: 1.0, root: 1.0, goal: 1.0}
     physics_parts: {slip: 1.0, balance: 1.0}   # balance: the COM margin below com_margin_m (README, "The gate")
+    risk_centre: 0.0         # c of R_risk = clip((c - (mu + alpha rho)) / s, +-(1 + alpha)); c = 0, s = 1: the paper's -(mu + alpha rho)
+    risk_scale: 1.0          # s (README, "A risk signal the return can see")
   curriculum:                # w_k(t), piecewise linear in the global timestep
     - {step: 0, task: 0.6, smooth: 0.2, energy: 0.1, physics: 0.1, risk: 0.0}
     - {step: 50000, task: 0.6, smooth: 0.2, energy: 0.1, physics: 0.1, risk: 0.0}
@@ -231,6 +233,12 @@ rl:                          # the correction environment and the trained method
     prior_std: 0.37          # std of the demonstration prior (= the initial exploration std)
     prior_u_std_floor: 0.05  # std floor of the diffusion prior in u
     prior_samples: 16        # draws of the head's Gaussian pushed into u per step (antithetic)
+    warm_start: none         # none | so: behaviour cloning of the static optimisation before PPO (README, "Warm start")
+    bc:                      # the warm start's budget
+      steps: 16384           # env steps of SO played (all envs together)
+      epochs: 20             # passes over the (observation, u) pairs
+      batch_size: 256
+      learning_rate: 0.001
     checkpoint_every: 5      # rollouts between checkpoints
 
 evaluation:                  # rules evaluation_initialisations, evaluate_policy, tables (README, "Evaluation")

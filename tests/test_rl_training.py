@@ -112,3 +112,31 @@ def test_an_uninterrupted_run_is_reproducible(workdir, tmp_path):
         torch.testing.assert_close(a, b, rtol=0, atol=0)
     first, second = (pd.read_csv(tmp_path / str(k) / "rl/ppo/seed_2/progress.csv") for k in range(2))
     assert first["rollout/ep_rew_mean"].equals(second["rollout/ep_rew_mean"])
+
+
+def test_the_warm_start_clones_the_static_optimisation(workdir, tmp_path):
+    """rl.train.warm_start: so: the policy's mean action imitates the static optimisation's u
+    (held-out MSE well below the targets' own mean square) before PPO's first update."""
+    from ergorl.configfile import load_config
+    from ergorl.rl.build import make_vec_env
+    from ergorl.rl.settings import EnvArtifacts
+    from ergorl.rl.training import PolicyOutputs, train_policy
+    from ergorl.rl.warm_start import BehaviourCloning, collect
+    from ergorl.static_optimisation.files import load_offsets
+
+    config = load_config(workdir / "config/smoke.yaml")
+    offsets = load_offsets(workdir / "results/so/offsets.npz")
+    assert any(abs(o).max() > 0 for o in offsets.offsets.values())  # the smoke SO moved some clip
+    config["rl"]["train"] |= {"total_timesteps": 512, "warm_start": "so", "bc": {"steps": 1024, "epochs": 30}}
+    model = train_policy(config, "proposed", 3, PolicyOutputs.under(tmp_path, "proposed", 3), EnvArtifacts.under(workdir),
+                         prior_path=workdir / "results/prior/prior.pt",
+                         static_offsets_path=workdir / "results/so/offsets.npz")
+    demos = collect(make_vec_env("proposed", 4, 7, config, EnvArtifacts.under(workdir), monitor=False), offsets, 512)
+    predicted, _ = model.predict(demos.obs, deterministic=True)
+    error = float(((predicted - demos.actions) ** 2).mean())
+    assert error < 0.5 * float((demos.actions ** 2).mean())  # far closer to SO's u than to the demonstration (u = 0)
+    with pytest.raises(Exception, match="static optimisation file"):
+        train_policy(config, "proposed", 4, PolicyOutputs.under(tmp_path, "proposed", 4), EnvArtifacts.under(workdir),
+                     prior_path=workdir / "results/prior/prior.pt")
+    with pytest.raises(Exception, match="rl.train.bc: unknown keys"):
+        BehaviourCloning.from_config({"step": 10})

@@ -238,3 +238,20 @@ def test_training_logs_name_survival_apart_from_success():
     assert logged["rollout/survived_rate"] == pytest.approx(2 / 3)  # the last 3 episodes
     assert not any("success" in key for key in logged)
     assert logged["rollout/mu_hat_mean"] == pytest.approx(0.2)
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.floats(0, 1), st.floats(0, 1), st.sampled_from([0.0, 1.0]), st.floats(0.2, 0.8), st.floats(0.05, 1.0))
+def test_the_scaled_risk_term_is_the_papers_at_unit_scale_and_stays_within_its_bound(mu, rho, alpha, centre, scale):
+    from ergorl.rl.risk_shaping import risk_term
+
+    m, r = np.array([mu]), np.array([rho])
+    assert risk_term(m, r, alpha)[0] == pytest.approx(-(mu + alpha * rho))  # c = 0, s = 1: unchanged
+    value = risk_term(m, r, alpha, centre, scale)[0]
+    assert -(1 + alpha) <= value <= 1 + alpha  # the terminal-penalty bound still holds
+    lower = risk_term(m - 0.01, r, alpha, centre, scale)[0]
+    assert lower >= value  # less risk never earns less
+    raw = (centre - (mu + alpha * rho)) / scale
+    if -(1 + alpha) < raw and raw + 0.01 / scale < 1 + alpha:  # inside the resolved band: slope 1 / s
+        assert lower - value == pytest.approx(0.01 / scale, rel=1e-6, abs=1e-9)
+    assert risk_term(np.array([np.nan]), r, alpha, centre, scale)[0] == -(1 + alpha)

@@ -46,6 +46,7 @@ rule train_policy:
         stats=rules.observation_stats.output.stats,
         student=rules.distill_student.output.student,
         prior=rules.train_prior.output.prior if config["rl"]["train"]["prior"] != "demonstration" else [],
+        offsets=rules.static_optimisation.output.offsets if config["rl"]["train"]["warm_start"] == "so" else [],
         code=code_inputs("train_policy"),
     output:
         model="results/rl/{method}/seed_{seed}/model.zip",

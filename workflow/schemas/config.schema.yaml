@@ -277,6 +277,8 @@ properties:
           joint_accel_rad_s2: {type: number, exclusiveMinimum: 0, default: 60.0}
           foot_slip_m_s: {type: number, exclusiveMinimum: 0, default: 0.10}
           com_margin_m: {type: number, exclusiveMinimum: 0, default: 0.03}
+          risk_centre: {type: number, minimum: 0, default: 0.0}
+          risk_scale: {type: number, exclusiveMinimum: 0, default: 1.0}
           task_parts:
             type: object
             additionalProperties: false
@@ -353,6 +355,16 @@ properties:
           prior_std: {type: number, exclusiveMinimum: 0, default: 0.37}
           prior_u_std_floor: {type: number, exclusiveMinimum: 0, default: 0.05}
           prior_samples: {type: integer, minimum: 2, multipleOf: 2, default: 16}
+          warm_start: {enum: [none, so], default: none}
+          bc:
+            type: object
+            additionalProperties: false
+            default: {}
+            properties:
+              steps: {type: integer, minimum: 1, default: 16384}
+              epochs: {type: integer, minimum: 1, default: 20}
+              batch_size: {type: integer, minimum: 1, default: 256}
+              learning_rate: {type: number, exclusiveMinimum: 0, default: 0.001}
           initial_residual:
             type: object
             default: {}

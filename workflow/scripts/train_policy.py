@@ -9,4 +9,5 @@ with workflow_job(snakemake.log[0], snakemake.threads):
                             Path(snakemake.output.progress), Path(snakemake.params.checkpoints),
                             Path(snakemake.output.tensorboard))
     train_policy(snakemake.params.config, snakemake.wildcards.method, int(snakemake.wildcards.seed), outputs,
-                 prior_path=snakemake.input.get("prior") or None)
+                 prior_path=snakemake.input.get("prior") or None,
+                 static_offsets_path=snakemake.input.get("offsets") or None)

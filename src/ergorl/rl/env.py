@@ -191,7 +191,8 @@ class CorrectionBatch:
         rewards = weighted_sum(terms, self.weights, NON_RISK_TERMS)
         if self.scorer is not None:
             mu, rho = self.scorer.score(self.frames)
-            terms["risk"] = risk_term(mu, rho, self.method.alpha_tail)
+            terms["risk"] = risk_term(mu, rho, self.method.alpha_tail, self.reward_settings.risk_centre,
+                                      self.reward_settings.risk_scale)
             rewards = rewards + self.weights["risk"] * terms["risk"]
         rewards = rewards - self.reward_settings.terminal_penalty * failed
         self._push_history()

@@ -7,8 +7,14 @@ all envs). At an episode's end the step's frame is the terminal state's, scored 
 episode's pre-roll replaces it. The student sees the raw features (the tracker's own), so a
 reward normaliser such as VecNormalize goes outside the env.
 
-R_risk = -(mu_hat + alpha_tail * rho_hat); a window with a non-finite feature (a diverged
-physics step) scores the worst, -(1 + alpha_tail).
+R_risk = clip((c - (mu_hat + alpha_tail * rho_hat)) / s, -(1 + alpha_tail), 1 + alpha_tail), with
+the centre c and scale s of ``rl.reward.risk_centre`` / ``risk_scale``: at c = 0, s = 1 the
+paper's -(mu_hat + alpha_tail rho_hat) exactly (mu_hat and rho_hat lie in [0, 1]). A smaller s
+makes the same risk change a larger reward change (README, "A risk signal the return can see")
+while the clip keeps every step's cost within the terminal-penalty bound
+(:func:`~ergorl.rl.curriculum.check_terminal_penalty` counts |R_risk| <= 1 + alpha_tail); c
+centres the band that is resolved on the risks the policies meet. A window with a non-finite
+feature (a diverged physics step) scores the worst, -(1 + alpha_tail).
 """
 
 from __future__ import annotations
@@ -49,7 +55,12 @@ class RiskScorer:
         return mu, rho
 
 
-def risk_term(mu: np.ndarray, rho: np.ndarray, alpha_tail: float) -> np.ndarray:
-    """R_risk = -(mu + alpha_tail rho), the worst value -(1 + alpha_tail) where unknown (NaN)."""
-    value = -(mu + alpha_tail * rho)
-    return np.where(np.isfinite(value), value, -(1.0 + alpha_tail))
+def risk_term(mu: np.ndarray, rho: np.ndarray, alpha_tail: float, centre: float = 0.0,
+              scale: float = 1.0) -> np.ndarray:
+    """R_risk = clip((centre - (mu + alpha_tail rho)) / scale, +-(1 + alpha_tail)) (module
+    docstring), the worst value -(1 + alpha_tail) where unknown (NaN)."""
+    bound = 1.0 + alpha_tail
+    value = (centre - (mu + alpha_tail * rho)) / scale
+    if centre != 0.0 or scale != 1.0:
+        value = np.clip(value, -bound, bound)
+    return np.where(np.isfinite(value), value, -bound)

@@ -111,6 +111,8 @@ class RewardSettings:
     task_parts: Mapping[str, float] = field(default_factory=lambda: {"pose": 1.0, "key_bodies": 1.0, "root": 1.0,
                                                                       "goal": 1.0})
     physics_parts: Mapping[str, float] = field(default_factory=lambda: {"slip": 1.0, "balance": 1.0})
+    risk_centre: float = 0.0  # c of R_risk = clip((c - (mu + alpha rho)) / s, +-(1 + alpha)) (ergorl.rl.risk_shaping)
+    risk_scale: float = 1.0  # s (c = 0, s = 1: -(mu + alpha rho), the paper's term)
 
     @classmethod
     def from_config(cls, cfg: Mapping[str, Any]) -> "RewardSettings":

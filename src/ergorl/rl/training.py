@@ -52,6 +52,8 @@ from ergorl.rl.prior_kl import load_action_space_prior
 from ergorl.rl.observation import ObservationStats
 from ergorl.rl.settings import EnvArtifacts, EnvConfig
 from ergorl.rl.trained import PolicyContract, check_contract, recorded_contract
+from ergorl.rl.warm_start import WARM_STARTS, BehaviourCloning, warm_start
+from ergorl.static_optimisation.files import load_offsets
 
 log = logging.getLogger(__name__)
 
@@ -81,6 +83,8 @@ class TrainSettings:
     prior_u_std_floor: float = 0.05
     prior_samples: int = 16
     initial_residual: tuple[tuple[str, float], ...] = ()  # (anatomical motion, rad): the policy's starting mean
+    warm_start: str = "none"  # none | so: behaviour cloning of the static optimisation first (ergorl.rl.warm_start)
+    bc: tuple[tuple[str, Any], ...] = ()  # rl.train.bc: the warm start's budget (BehaviourCloning)
     checkpoint_every: int = 5  # rollouts
 
     @classmethod
@@ -91,7 +95,11 @@ class TrainSettings:
             raise ConfigError(f"rl.train: unknown keys {unknown}; known: {sorted(known)}")
         values = {k: tuple(v) if isinstance(v, list) else v for k, v in cfg.items()}
         values["initial_residual"] = tuple(sorted(dict(cfg.get("initial_residual") or {}).items()))
+        values["bc"] = tuple(sorted(dict(cfg.get("bc") or {}).items()))
         settings = cls(**values)
+        BehaviourCloning.from_config(dict(settings.bc))  # unknown keys fail here, by name
+        if settings.warm_start not in WARM_STARTS:
+            raise ConfigError(f"rl.train.warm_start must be one of {WARM_STARTS}, got {settings.warm_start!r}")
         anatomical_residual(dict(settings.initial_residual))  # unknown motion names fail here, by name
         if settings.prior not in PRIORS:
             raise ConfigError(f"rl.train.prior must be one of {PRIORS}, got {settings.prior!r}")
@@ -154,9 +162,12 @@ def save_checkpoint(model: PriorKLPPO, folder: Path) -> None:
 
 
 def train_policy(config: Mapping[str, Any], method: str, seed: int, outputs: PolicyOutputs,
-                 artifacts: EnvArtifacts | None = None, prior_path: str | Path | None = None) -> PriorKLPPO:
+                 artifacts: EnvArtifacts | None = None, prior_path: str | Path | None = None,
+                 static_offsets_path: str | Path | None = None) -> PriorKLPPO:
     """Train (or resume training) ``method`` with ``seed`` to ``rl.train.total_timesteps``;
-    ``prior_path``: the motion prior (``results/prior/prior.pt``), needed with ``rl.train.prior: diffusion``."""
+    ``prior_path``: the motion prior (``results/prior/prior.pt``), needed with ``rl.train.prior: diffusion``;
+    ``static_offsets_path``: the static optimisation (``results/so/offsets.npz``), needed with
+    ``rl.train.warm_start: so``."""
     settings = TrainSettings.from_config(config["rl"]["train"])
     cfg = EnvConfig.of(config)
     switches = cfg.method(method)
@@ -195,8 +206,15 @@ def train_policy(config: Mapping[str, Any], method: str, seed: int, outputs: Pol
                                         settings.frame_features))
         if settings.initial_residual:
             set_initial_residual(model.policy, anatomical_residual(dict(settings.initial_residual)), cfg.env.bounds())
-        log.info("%s seed %d: training %d steps from scratch (initial residual %s)", method, seed,
-                 settings.total_timesteps, dict(settings.initial_residual) or "none: the demonstration")
+        if settings.warm_start == "so":
+            if static_offsets_path is None:
+                raise ConfigError("rl.train.warm_start is 'so' but no static optimisation file was given (run the "
+                                  "static_optimisation rule, or set rl.train.warm_start: none)")
+            warm_start(model, venv.unwrapped, load_offsets(static_offsets_path),
+                       BehaviourCloning.from_config(dict(settings.bc)), seed)
+        log.info("%s seed %d: training %d steps from scratch (initial residual %s, warm start %s)", method, seed,
+                 settings.total_timesteps, dict(settings.initial_residual) or "none: the demonstration",
+                 settings.warm_start)
     folder.mkdir(parents=True, exist_ok=True)
     model.set_logger(configure(str(folder / f"segment_{resumed_at:09d}"), ["csv", "tensorboard"]))
     remaining = settings.total_timesteps - model.num_timesteps
