@@ -290,3 +290,30 @@ def test_sb3_ppo_trains_on_the_vector_env(smoke, library, tmp_path):
     obs = venv.reset()
     np.testing.assert_array_equal(model.predict(obs, deterministic=True)[0], loaded.predict(obs, deterministic=True)[0])
     assert abs(float(torch.exp(model.policy.log_std.detach()).mean()) - np.exp(-2.5)) < 0.05
+
+
+def test_the_static_offset_policy_applies_the_offsets_through_the_filter(smoke, library, tmp_path):
+    """SO's policy inverts the residual filter: the applied residual is the clip's offset at the
+    targeted frame (inside the bounds), step after step."""
+    from ergorl.rl.static_targets import StaticOffsetPolicy
+    from ergorl.sim.tables import JOINT_NAMES
+    from ergorl.static_optimisation.files import load_offsets, write_offsets
+
+    config, artifacts = smoke
+    batch = make_batch("proposed", 2, config, artifacts, library=library, risk=False)
+    frames = 240
+    t = np.arange(frames)[:, None] / frames
+    smooth = (0.5 * batch.bounds * np.sin(np.pi * t)).astype(np.float32)  # from 0, inside the bounds
+    clip = library.clip_ids[0]
+    write_offsets(tmp_path / "offsets.npz", {c: smooth if c == clip else np.zeros_like(smooth) for c in library.clip_ids},
+                  JOINT_NAMES, batch.bounds)
+    policy = StaticOffsetPolicy(batch, load_offsets(tmp_path / "offsets.npz"))
+    rng = np.random.default_rng(0)
+    for i in range(2):
+        batch.reset_slot(i, rng, {"clip_id": clip if i == 0 else library.clip_ids[1], "scene_index": 0, "start_frame": 0})
+    obs = batch.observe()
+    for step in range(20):
+        batch.step(policy(obs))
+        obs = batch.observe()
+        np.testing.assert_allclose(batch.residual[0], smooth[step + 1], atol=1e-5)
+        np.testing.assert_allclose(batch.residual[1], 0.0, atol=1e-9)
