@@ -60,6 +60,7 @@ import numpy as np
 
 from ergorl.rates import CONTROL_SUBSTEPS
 from ergorl.sim.arena import SceneLike, add_scene
+from ergorl.sim.balance import BalanceSettings, SingleSlotFeedback
 from ergorl.sim.contacts import reference_static_support
 from ergorl.sim.frames import JOINT_MOMENTS, NAN_MOMENTS, BodyIds, FrameTable, ReferenceFrames, lumbar_scalars
 from ergorl.sim.joint_loads import JointMoments
@@ -104,10 +105,13 @@ class Executor:
     """Runs PD targets on one subject's humanoid (optionally in a scene, with its payload)."""
 
     def __init__(self, model_xml: str | Path, scene: SceneLike | None = None,
-                 limits: SafetyLimits = SafetyLimits(), record: bool = True) -> None:
+                 limits: SafetyLimits = SafetyLimits(), record: bool = True,
+                 balance: BalanceSettings | None = None) -> None:
         """``model_xml``: a humanoid MJCF (walker + arena, as
         :func:`ergorl.sim.humanoid.write_humanoid_xml` writes it); ``scene``: its geoms are added
-        (:func:`ergorl.sim.arena.add_scene`) and its payload hangs at the hands."""
+        (:func:`ergorl.sim.arena.add_scene`) and its payload hangs at the hands; ``balance``: the
+        walking feedback :meth:`play_reference` adds to its targets (:mod:`ergorl.sim.balance`;
+        None or not enabled: none)."""
         spec = mujoco.MjSpec.from_file(str(model_xml))
         if scene is not None:
             add_scene(spec, scene)
@@ -115,6 +119,7 @@ class Executor:
         self.data = mujoco.MjData(self.model)
         self.scene = scene
         self.record = record
+        self.balance = balance if balance is not None and balance.enabled else None
         self.monitor = SafetyMonitor(self.model, limits)
         self.control_dt_s = self.model.opt.timestep * CONTROL_SUBSTEPS
         m = self.model
@@ -197,7 +202,9 @@ class Executor:
         step per frame, joint targets = the next frame's hinge angles (+ ``residuals`` (n, nu), row
         k for step k); stops at the first termination. The COM-over-support check runs in the
         target frames that hold ``static_support`` (computed from ``qpos`` when absent, see
-        :func:`ergorl.sim.contacts.reference_static_support`). Always records, whatever ``record`` says."""
+        :func:`ergorl.sim.contacts.reference_static_support`). With ``balance`` on, each step's
+        target adds the feedback correction (before the residual: the sum is the same). Always
+        records, whatever ``record`` says."""
         qpos, qvel = np.asarray(reference["qpos"], dtype=float), np.asarray(reference["qvel"], dtype=float)
         n = len(qpos)
         static = reference_static_support(self.model, reference)
@@ -211,8 +218,11 @@ class Executor:
         record, self.record = self.record, True
         try:
             self.reset(qpos[0], qvel[0], capacity=n)
-            for target, static_balance in zip(targets, static[frames].tolist()):
-                if self.step(target, static_balance).done:
+            feedback = None if self.balance is None else SingleSlotFeedback(self.model, reference, self.payload_kg,
+                                                                             self.balance)
+            for frame, target, static_balance in zip(frames.tolist(), targets, static[frames].tolist()):
+                correction = None if feedback is None else feedback(self.data, frame)
+                if self.step(target if correction is None else target + correction, static_balance).done:
                     break
             self._rollout.frame[: self._step] = frames[: self._step]
             return self.rollout(reference)
