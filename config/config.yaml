@@ -66,6 +66,8 @@ humanoid:                    # per-subject MuJoCo bodies (PD gains fixed across 
   damping: 1.0               # x kd of the base set (joint damping is not torque-clamped)
   armature_floor: 2.0        # armature >= this x kp h^2: keeps the explicit PD servo stable at 1/120 s (0 = off)
   damping_in_drive: 1.0      # share of kd inside the torque-clamped drive (actuator kv); the rest is passive joint damping
+  balance_feedback:          # walking feedback on the joint targets, before every method's residual (README, "Balance feedback")
+    enabled: false           # off: today's open-loop tracking bit for bit (on did not make the walks execute, see README)
 
 scenes:                      # construction-like layouts built around each reference clip
   payload_mode: demo         # demo: the clip's demo_load_kg x payload_jitter | range: uniform in payload_kg

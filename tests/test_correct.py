@@ -425,7 +425,7 @@ def test_a_chained_state_lands_on_the_next_clips_first_frame(workdir, tmp_path):
     from ergorl.correct.inputs import known_subject, load_recording
     from ergorl.correct.pipeline import WorkflowFiles, _retarget, transfer_state
     from ergorl.correct.smpl_export import ClipFrame
-    from ergorl.sim.humanoid import write_humanoid_xml
+    from ergorl.sim.humanoid import body_options, write_humanoid_xml
 
     clips = pd.read_parquet(workdir / "results" / "clips" / "index.parquet").set_index("clip_id")
     walk = Path(clips.loc["ErgoSynth_S01__S01-walk-turn-07__f00000", "amass_path"])
@@ -436,7 +436,7 @@ def test_a_chained_state_lands_on_the_next_clips_first_frame(workdir, tmp_path):
     recording = load_recording(motion, smpl_dir, 240, 64, None, 10.2)
     subject = known_subject(workdir / files.subjects, SUBJECT)
     humanoids = tmp_path / "humanoids"
-    write_humanoid_xml(subject, humanoids / f"{SUBJECT}.xml", **config["humanoid"])
+    write_humanoid_xml(subject, humanoids / f"{SUBJECT}.xml", **body_options(config["humanoid"]))
     index = _retarget(recording, "turning_locomotion", subject, 0.0, humanoids, tmp_path).set_index("clip_id")
     a, b = recording.clips
     ra, rb = (np.load(index.loc[c.clip_id, "path"]) for c in (a, b))

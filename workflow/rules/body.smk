@@ -32,7 +32,7 @@ rule humanoids:
     output:
         models=directory("results/humanoids"),
     params:
-        humanoid=config["humanoid"],
+        humanoid={k: v for k, v in config["humanoid"].items() if k != "balance_feedback"},  # the body, not the controller
     log:
         "logs/body/humanoids.log",
     threads: 1

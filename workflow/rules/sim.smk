@@ -16,6 +16,7 @@ rule reference_rollouts:
         scenes=config["scenes"],
         episodes_per_clip=config["rto"]["episodes_per_clip"],
         safety=config["safety"],
+        balance=config["humanoid"]["balance_feedback"],
         seed=config["seed"],
     log:
         "logs/sim/reference_rollouts.log",

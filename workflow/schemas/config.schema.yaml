@@ -109,6 +109,28 @@ properties:
       damping: {type: number, exclusiveMinimum: 0, default: 1.0}
       armature_floor: {type: number, minimum: 0, default: 2.0}
       damping_in_drive: {type: number, minimum: 0, maximum: 1, default: 1.0}
+      balance_feedback:
+        type: object
+        additionalProperties: false
+        default: {}
+        properties:
+          enabled: {type: boolean, default: false}
+          torso_gain: {type: number, default: 1.0}
+          torso_rate_s: {type: number, minimum: 0, default: 0.05}
+          yaw_gain: {type: number, default: 0.0}
+          swing_world_frame: {type: number, minimum: 0, maximum: 1, default: 1.0}
+          placement_cd: {type: number, default: 0.5}
+          placement_cv: {type: number, default: 0.2}
+          placement_cd_lateral: {type: number, default: 0.5}
+          placement_cv_lateral: {type: number, default: 0.2}
+          ankle_kd: {type: number, default: 1.0}
+          ankle_kv: {type: number, default: 0.2}
+          ankle_kd_lateral: {type: number, default: 1.0}
+          ankle_kv_lateral: {type: number, default: 0.2}
+          feedforward_torque: {type: number, minimum: 0, default: 0.0}
+          feedforward_velocity: {type: number, minimum: 0, default: 0.0}
+          max_correction_rad: {type: number, exclusiveMinimum: 0, default: 0.5}
+          gait_window_s: {type: number, minimum: 0, default: 0.5}
   scenes:
     type: object
     additionalProperties: false

@@ -2,6 +2,7 @@
 import pandas as pd
 
 from ergorl.jobs import workflow_job
+from ergorl.sim.balance import BalanceSettings
 from ergorl.sim.rollouts import RolloutOutputs, run_reference_rollouts
 from ergorl.sim.safety import SafetyLimits
 from ergorl.sim.scenes import SceneSettings
@@ -16,5 +17,6 @@ with workflow_job(snakemake.log[0], snakemake.threads):
         limits=SafetyLimits.from_config(snakemake.params.safety),
         per_clip=snakemake.params.episodes_per_clip,
         seed=snakemake.params.seed,
+        balance=BalanceSettings.from_config(snakemake.params.balance),
         threads=snakemake.threads,
     )

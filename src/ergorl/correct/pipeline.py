@@ -410,11 +410,11 @@ def _run(request: CorrectionRequest, cfg: EnvConfig, files: WorkflowFiles, choic
     from ergorl.risk.models import load_teacher
     from ergorl.rl.build import make_batch
     from ergorl.rl.rollout import sb3_policy, zero_policy
-    from ergorl.sim.humanoid import write_humanoid_xml
+    from ergorl.sim.humanoid import body_options, write_humanoid_xml
 
     config = request.config
     humanoid_dir = work / "humanoids"
-    xml = write_humanoid_xml(subject, humanoid_dir / f"{subject['subject_id']}.xml", **config["humanoid"])
+    xml = write_humanoid_xml(subject, humanoid_dir / f"{subject['subject_id']}.xml", **body_options(config["humanoid"]))
     log.info("subject %s: %.2f m, %.1f kg, %s, strength index %.2f; humanoid %s", subject["subject_id"],
              subject["stature_m"], subject["mass_kg"], subject["gender"], subject["strength_index"], xml)
     log.info("retargeting %d clip(s) of %s", len(recording.clips), category)

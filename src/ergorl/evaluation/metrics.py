@@ -111,6 +111,7 @@ def episode_metrics(record: EpisodeRecord, scores: WindowScores, settings: Metri
         "termination": record.termination or "none", "survived": not record.terminated,
         "objective_met": objective, "success": (not record.terminated) and objective,
         "goal_error_m": record.goal_error_m, "clearance_violations": record.clearance_violations,
+        "path_progress": record.path_progress, "end_reached": record.end_reached,
         "mean_risk": float(to_reba(mu_held.mean())), "tail_prob": float(rho_held.mean()),
         "mean_risk_executed": float(to_reba(scores.mu.mean())), "tail_prob_executed": float(scores.rho.mean()),
         "max_rho": float(scores.rho.max()), "high_risk": bool(scores.rho.max() >= settings.high_risk_rho),

@@ -52,6 +52,8 @@ class EpisodeRecord:
     termination: str | None = None
     goal_error_m: float = np.nan
     clearance_violations: int = 0
+    path_progress: float = np.nan  # locomotion scenes: share of the demonstration's pelvis path covered
+    end_reached: float = np.nan  # locomotion scenes: 1.0 when the final pelvis is in the end region
     last_cursor: int = 0
 
     @property
@@ -70,9 +72,11 @@ class EpisodeRecord:
         """Close the episode: its termination and task metrics from the executed key bodies."""
         self.termination = termination
         metrics = task_metrics(scene, self.array("key_positions"), self.array("pelvis")[:, :2],
-                               np.asarray(reference["qpos"])[-1, ROOT_XY])
+                               np.asarray(reference["qpos"])[-1, ROOT_XY], np.asarray(reference["qpos"])[:, ROOT_XY])
         self.goal_error_m = float(metrics["goal_error_m"])
         self.clearance_violations = int(metrics["clearance_violations"])
+        self.path_progress = float(metrics["path_progress"])
+        self.end_reached = float(metrics["end_reached"])
         self.steps = {k: np.asarray(v) for k, v in self.steps.items()}
 
 

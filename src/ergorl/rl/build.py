@@ -53,7 +53,7 @@ def make_env(method: str = "proposed", config: ConfigLike = None, artifacts: Env
     library = library or make_library(cfg, artifacts, split, categories)
     return CorrectionEnv(library, ObservationStats.load(artifacts.observation_stats), cfg.env, cfg.reward,
                          cfg.curriculum, cfg.method(method), cfg.limits, risk_spec=cfg.risk_spec,
-                         student=artifacts.student if risk else None)
+                         student=artifacts.student if risk else None, balance=cfg.balance)
 
 
 def make_batch(method: str, n: int, config: ConfigLike = None, artifacts: EnvArtifacts | None = None,
@@ -66,7 +66,7 @@ def make_batch(method: str, n: int, config: ConfigLike = None, artifacts: EnvArt
     library = library or make_library(cfg, artifacts, split, categories)
     return CorrectionBatch(library, ObservationStats.load(artifacts.observation_stats), cfg.env, cfg.reward,
                            cfg.curriculum, cfg.method(method), n, cfg.limits,
-                           RiskScorer(artifacts.student, cfg.risk_spec, n) if risk else None)
+                           RiskScorer(artifacts.student, cfg.risk_spec, n) if risk else None, cfg.balance)
 
 
 def make_vec_env(method: str, n_envs: int, seed: SeedLike, config: ConfigLike = None,

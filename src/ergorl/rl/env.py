@@ -32,7 +32,8 @@ Episodes (gymnasium contract):
   ``clip_id``).
   ``info`` of a reset: the episode's identity, ``risk_context`` and ``risk_preroll``.
 
-u = 0 gives exactly the RTO baseline's episode (same targets, same scene, same executor). The
+u = 0 gives exactly the RTO baseline's episode (same targets, same scene, same executor; with
+``humanoid.balance_feedback`` on, the same walking feedback is added before the residual). The
 curriculum is pushed with ``set_timestep`` (:mod:`ergorl.rl.curriculum`); observation blocks:
 :mod:`ergorl.rl.observation`; reward terms: :mod:`ergorl.rl.reward` and :mod:`ergorl.rl.risk_shaping`.
 """
@@ -56,6 +57,7 @@ from ergorl.rl.reward import StepRewards, weighted_sum
 from ergorl.rl.risk_shaping import RiskScorer, risk_term
 from ergorl.rl.settings import Curriculum, EnvSettings, Method, RewardSettings
 from ergorl.rl.state import COMPACT_FRAME_SIZE, compact_frame, root_state
+from ergorl.sim.balance import BalanceSettings, BalanceState, BalanceTracks, StateReader, read_balance_state, reference_gait
 from ergorl.sim.contacts import reference_static_support
 from ergorl.sim.executor import Executor, read_frames
 from ergorl.sim.frames import FrameTable
@@ -74,7 +76,7 @@ class CorrectionBatch:
 
     def __init__(self, library: ClipLibrary, stats: ObservationStats, settings: EnvSettings, reward: RewardSettings,
                  curriculum: Curriculum, method: Method, n: int, limits: SafetyLimits = SafetyLimits(),
-                 scorer: RiskScorer | None = None) -> None:
+                 scorer: RiskScorer | None = None, balance: BalanceSettings | None = None) -> None:
         check_terminal_penalty(curriculum, reward.terminal_penalty, method.alpha_tail if method.risk else 0.0)
         if scorer is not None and scorer.n_envs != n:
             raise ValueError(f"the risk scorer tracks {scorer.n_envs} envs, the batch has {n}")
@@ -105,6 +107,10 @@ class CorrectionBatch:
         self._qvel = np.zeros((n, FREE_JOINT_NV + N_ACTUATORS))
         self._force = np.zeros((n, N_ACTUATORS))
         self._slots = np.arange(n)
+        # walking feedback before the residual (ergorl.sim.balance), identical for every method
+        self.balance = BalanceTracks(balance, n, frames) if balance is not None and balance.enabled else None
+        self._balance_readers: list[StateReader | None] = [None] * n
+        self._balance_state = BalanceState.allocate(n)
         self.raw_observation: np.ndarray | None = None  # the last observe()'s raw rows (n, dim)
         self.set_timestep(0)
 
@@ -139,6 +145,9 @@ class CorrectionBatch:
         self.executors[i], self.episodes[i] = executor, episode
         self._targets[i, :n] = qpos[:, HINGE_QPOS]
         self._static[i, :n] = reference_static_support(executor.model, ref)
+        if self.balance is not None:
+            self.balance.set(i, reference_gait(executor.model, ref, executor.payload_kg, self.balance.settings))
+            self._balance_readers[i] = StateReader(executor.model)
         pre_roll = FrameTable.allocate(self.h, BODIES, FRAMES, executor.model.nu)
         executor.reference_frames(ref, preroll_frames(s, self.h), pre_roll)
         subject = self.library.subjects[episode.subject_id]
@@ -173,6 +182,9 @@ class CorrectionBatch:
         n_frames = self.tracks.frames
         target_frames = np.minimum(self._cursor + 1, n_frames - 1)
         targets = self._targets[self._slots, target_frames] + applied
+        if self.balance is not None and self.balance.active(self._slots, target_frames).any():
+            state = read_balance_state(self._balance_readers, [e.data for e in self.executors], self._balance_state)
+            targets += self.balance.corrections(self._slots, target_frames, state)
         static = self._static[self._slots, target_frames]
         outcomes = []
         for i, executor in enumerate(self.executors):
@@ -248,10 +260,11 @@ class CorrectionEnv(gym.Env):
 
     def __init__(self, library: ClipLibrary, stats: ObservationStats, settings: EnvSettings, reward: RewardSettings,
                  curriculum: Curriculum, method: Method, limits: SafetyLimits = SafetyLimits(),
-                 risk_spec: FeatureSpec | None = None, student: str | Path | None = None) -> None:
+                 risk_spec: FeatureSpec | None = None, student: str | Path | None = None,
+                 balance: BalanceSettings | None = None) -> None:
         super().__init__()
         scorer = RiskScorer(student, risk_spec, 1) if student is not None and risk_spec is not None else None
-        self.batch = CorrectionBatch(library, stats, settings, reward, curriculum, method, 1, limits, scorer)
+        self.batch = CorrectionBatch(library, stats, settings, reward, curriculum, method, 1, limits, scorer, balance)
         clip = settings.action_clip
         self.action_space = gym.spaces.Box(-clip, clip, shape=(N_ACTUATORS,), dtype=np.float32)
         dim = len(self.batch.stats.mean)

@@ -20,6 +20,7 @@ import numpy as np
 from ergorl.errors import ConfigError
 from ergorl.risk.features import FeatureSpec
 from ergorl.rl.library import ClipLibrary
+from ergorl.sim.balance import BalanceSettings
 from ergorl.sim.safety import SafetyLimits
 from ergorl.sim.scenes import SceneSettings
 from ergorl.sim.tables import HINGE_DEFS
@@ -185,6 +186,7 @@ class EnvConfig:
     scenes: SceneSettings
     risk_spec: FeatureSpec
     seed: int
+    balance: BalanceSettings = BalanceSettings()  # humanoid.balance_feedback
 
     @classmethod
     def of(cls, config: Mapping[str, Any]) -> "EnvConfig":
@@ -193,7 +195,7 @@ class EnvConfig:
                    RewardSettings.from_config(rl["reward"]), Curriculum.from_config(rl["curriculum"]),
                    methods_from_config(rl["methods"]), SafetyLimits.from_config(config["safety"]),
                    SceneSettings.from_config(config["scenes"]), FeatureSpec.from_config(config),
-                   int(config["seed"]))
+                   int(config["seed"]), BalanceSettings.from_config(config.get("humanoid", {}).get("balance_feedback")))
 
     def method(self, name: str) -> Method:
         if name not in self.methods:

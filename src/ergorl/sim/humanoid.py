@@ -35,7 +35,9 @@ Notes
 from __future__ import annotations
 
 import logging
+from collections.abc import Mapping
 from pathlib import Path
+from typing import Any
 from xml.etree import ElementTree
 
 import mujoco
@@ -99,6 +101,15 @@ def full_precision_xml(spec: mujoco.MjSpec) -> str:
             element.set("mass", repr(float(spec.geom(element.get("name")).mass)))
     root.find("option").set("timestep", repr(float(spec.option.timestep)))
     return ElementTree.tostring(root, encoding="unicode")
+
+
+CONTROLLER_KEYS = ("balance_feedback",)  # humanoid.* keys of the controller, not of the body
+
+
+def body_options(humanoid: Mapping[str, Any]) -> dict[str, Any]:
+    """The config section ``humanoid`` without its controller keys (:data:`CONTROLLER_KEYS`): the
+    keyword arguments of :func:`write_humanoid_xml` and :func:`write_humanoids`."""
+    return {k: v for k, v in humanoid.items() if k not in CONTROLLER_KEYS}
 
 
 def write_humanoids(subjects: pd.DataFrame, out_dir: str | Path, gains: str = DEFAULT_GAIN_SET,

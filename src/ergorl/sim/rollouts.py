@@ -20,9 +20,10 @@ import numpy as np
 import pandas as pd
 
 from ergorl.parallel import map_isolated
+from ergorl.sim.balance import BalanceSettings
 from ergorl.sim.executor import Executor
 from ergorl.sim.safety import SafetyLimits
-from ergorl.sim.scenes import Scene, SceneSettings, sample_scene, task_metrics
+from ergorl.sim.scenes import LOCOMOTION_SCENES, Scene, SceneSettings, sample_scene, task_metrics
 from ergorl.sim.seeding import episode_seed
 from ergorl.sim.tables import ROOT_XY
 
@@ -41,19 +42,19 @@ def rto_scene(row: dict, reference: dict[str, np.ndarray], index: int, settings:
 
 
 def _clip_episodes(args: tuple) -> list[dict]:
-    row, model_xml, episodes_dir, scene_settings, limits, per_clip, seed = args
+    row, model_xml, episodes_dir, scene_settings, limits, per_clip, seed, balance = args
     reference = dict(np.load(row["path"]))
     rows = []
     for k in range(per_clip):
         scene = rto_scene(row, reference, k, scene_settings, seed)
-        executor = Executor(model_xml, scene=scene, limits=limits)
+        executor = Executor(model_xml, scene=scene, limits=limits, balance=balance)
         rollout = executor.play_reference(reference)
         n = rollout.steps
         episode_id = f"{row['clip_id']}__s{k}"
         np.savez_compressed(Path(episodes_dir) / f"{episode_id}.npz",
                             **{name: np.asarray(getattr(rollout, name)[:n], dtype=np.float32) for name in EPISODE_ARRAYS})
         metrics = task_metrics(scene, rollout.key_positions[:n], rollout.pelvis_position[:n, ROOT_XY],
-                               ref_final_xy=reference["qpos"][-1, ROOT_XY])
+                               ref_final_xy=reference["qpos"][-1, ROOT_XY], ref_path_xy=reference["qpos"][:, ROOT_XY])
         rows.append({"episode_id": episode_id, "clip_id": row["clip_id"], "subject_id": row["subject_id"],
                      "category": row["category"], "split": row["split"], "scene_index": k,
                      "reference_static_frac": float(np.mean(reference["static_support"])) if "static_support" in reference else math.nan,
@@ -79,14 +80,14 @@ class RolloutOutputs:
 
 def run_reference_rollouts(retarget_index: pd.DataFrame, humanoid_dir: str | Path, outputs: RolloutOutputs,
                            scene_settings: SceneSettings, limits: SafetyLimits, per_clip: int, seed: int,
-                           threads: int = 1) -> pd.DataFrame:
-    """Play every clip in ``per_clip`` scenes; returns and writes the episode table and the summary
+                           threads: int = 1, balance: BalanceSettings | None = None) -> pd.DataFrame:
+    """Play every clip in ``per_clip`` scenes (with the walking feedback ``balance``, if on); returns and writes the episode table and the summary
     (figure: :mod:`ergorl.report.rto_terminations`). A clip whose rollouts raise is listed in
     ``outputs.failed``; the run fails only when no episode finished."""
     episodes_dir = Path(outputs.episodes_dir)
     episodes_dir.mkdir(parents=True, exist_ok=True)
     jobs = [(row, str(Path(humanoid_dir) / f"{row['subject_id']}.xml"), str(episodes_dir), scene_settings, limits,
-             per_clip, seed) for row in retarget_index.to_dict("records")]
+             per_clip, seed, balance) for row in retarget_index.to_dict("records")]
     mapped = map_isolated(_clip_episodes, jobs, lambda job: job[0]["clip_id"], threads, "reference rollouts")
     rows = [episode for _, episodes in mapped.done for episode in episodes]
     failed = pd.DataFrame([{"clip_id": f.name, "reason": f.reason} for f in mapped.failed], columns=["clip_id", "reason"])
@@ -103,14 +104,37 @@ def run_reference_rollouts(retarget_index: pd.DataFrame, humanoid_dir: str | Pat
     return table
 
 
+def _locomotion_summary(group: pd.DataFrame) -> dict:
+    """Task metrics of a category's locomotion-scene episodes (``path_progress``, ``end_reached``,
+    clearance violations), over all of them and over the successful ones."""
+    walking = group[group["scene"].isin(LOCOMOTION_SCENES)] if "scene" in group else group.iloc[:0]
+    if walking.empty or "path_progress" not in walking:
+        return {}
+    ok = walking[walking.success]
+    return {"locomotion": {
+        "episodes": int(len(walking)),
+        "path_progress_mean": round(float(walking.path_progress.mean()), 4),
+        "end_reached_rate": round(float(walking.end_reached.mean()), 4),
+        "clearance_violation_episodes": round(float((walking.clearance_violations > 0).mean()), 4),
+        "successful_episodes": int(len(ok)),
+        "successful_end_reached_rate": round(float(ok.end_reached.mean()), 4) if len(ok) else None,
+        "successful_clearance_violations_mean": round(float(ok.clearance_violations.mean()), 4) if len(ok) else None,
+        "by_scene": {kind: {"episodes": int(len(g)), "success_rate": round(float(g.success.mean()), 4),
+                            "path_progress_mean": round(float(g.path_progress.mean()), 4),
+                            "end_reached_rate": round(float(g.end_reached.mean()), 4)}
+                     for kind, g in walking.groupby("scene")},
+    }}
+
+
+def _category_summary(group: pd.DataFrame) -> dict:
+    return {"episodes": int(len(group)), "success_rate": round(float(group.success.mean()), 4),
+            "termination_reasons": group.termination_reason.value_counts().to_dict(), **_locomotion_summary(group)}
+
+
 def summarise_rollouts(table: pd.DataFrame, limits: SafetyLimits) -> dict:
     """Success rate, termination reasons (overall and per category) and L5/S1 statistics."""
     reasons = table["termination_reason"].value_counts(normalize=True).round(4).to_dict()
-    per_category = {
-        category: {"episodes": int(len(group)), "success_rate": round(float(group.success.mean()), 4),
-                   "termination_reasons": group.termination_reason.value_counts().to_dict()}
-        for category, group in table.groupby("category")
-    }
+    per_category = {category: _category_summary(group) for category, group in table.groupby("category")}
     return {
         "episodes": int(len(table)),
         "success_rate": round(float(table.success.mean()), 4),

@@ -224,11 +224,44 @@ def goal_error(scene: Scene, key_positions: np.ndarray, pelvis_xy: np.ndarray, r
     return max(0.0, closest - scene.params["goal_radius_m"])
 
 
+END_REGION_RADIUS_M = 0.5  # locomotion: the end region around the demonstration's end point (the success criterion)
+LOCOMOTION_SCENES = ("corridor_corner", "low_clearance")
+
+
+def path_progress(pelvis_xy: np.ndarray, ref_path_xy: np.ndarray) -> float:
+    """Share of the demonstration's pelvis path (arc length, ``ref_path_xy`` (T, 2)) covered: the
+    farthest arc-length position of an executed pelvis point's nearest point on the path, over
+    the path's length (1 = reached its end; 0 for a path shorter than 1 cm)."""
+    path = np.asarray(ref_path_xy, dtype=float)
+    seg = np.diff(path, axis=0)
+    lengths = np.linalg.norm(seg, axis=1)
+    total = float(lengths.sum())
+    points = np.asarray(pelvis_xy, dtype=float)
+    if total < 0.01 or len(points) == 0:
+        return 0.0
+    start = np.r_[0.0, np.cumsum(lengths)[:-1]]
+    rel = points[:, None, :] - path[None, :-1, :]  # (P, S, 2)
+    u = np.clip(np.einsum("psk,sk->ps", rel, seg) / np.maximum(lengths ** 2, 1e-12), 0.0, 1.0)
+    distance = np.linalg.norm(rel - u[..., None] * seg[None], axis=-1)
+    nearest = distance.argmin(axis=1)
+    arc = start[nearest] + u[np.arange(len(points)), nearest] * lengths[nearest]
+    return float(min(1.0, arc.max() / total))
+
+
 def task_metrics(scene: Scene, key_positions: np.ndarray, pelvis_xy: np.ndarray,
-                 ref_final_xy: np.ndarray) -> dict[str, float]:
+                 ref_final_xy: np.ndarray, ref_path_xy: np.ndarray | None = None) -> dict[str, float]:
     """Goal error and clearance violations of a rollout (executed key bodies and pelvis, per step);
-    ``ref_final_xy`` is the demonstration's end point."""
+    ``ref_final_xy`` is the demonstration's end point. In a locomotion scene also
+    ``path_progress`` (:func:`path_progress` along ``ref_path_xy``, the demonstration's pelvis
+    path; NaN without it) and ``end_reached`` (final pelvis within ``END_REGION_RADIUS_M`` of the
+    end point); both NaN in other scenes."""
+    error = goal_error(scene, key_positions, pelvis_xy, ref_final_xy)
+    locomotion = scene.kind in LOCOMOTION_SCENES
+    progress = (path_progress(pelvis_xy, ref_path_xy) if locomotion and ref_path_xy is not None
+                and len(pelvis_xy) else float("nan"))
     return {
-        "goal_error_m": goal_error(scene, key_positions, pelvis_xy, ref_final_xy),
+        "goal_error_m": error,
         "clearance_violations": clearance_violations(scene, key_positions),
+        "path_progress": progress,
+        "end_reached": float(error <= END_REGION_RADIUS_M) if locomotion else float("nan"),
     }
