@@ -56,7 +56,8 @@ def test_task_metrics_goal_and_clearance():
     at_goal = keys.copy()
     at_goal[-1, KEY_SITE_INDEX[HAND_BODIES[0]]] = scene.goal
     metrics = task_metrics(scene, at_goal, qpos[:, :2], qpos[-1, :2])
-    assert metrics == {"goal_error_m": 0.0, "clearance_violations": 0}
+    assert {k: metrics[k] for k in ("goal_error_m", "clearance_violations")} == {"goal_error_m": 0.0, "clearance_violations": 0}
+    assert np.isnan(metrics["path_progress"]) and np.isnan(metrics["end_reached"])  # not a locomotion scene
     far = keys + [0.0, 0.0, 2.0]
     assert task_metrics(scene, far, qpos[:, :2], qpos[-1, :2])["goal_error_m"] > 1.0
     walk_q, walk_keys = reference(3.0)
@@ -85,3 +86,22 @@ def test_payload_follows_the_demonstration_or_the_range():
         sample_scene("reach", qpos, keys, np.random.default_rng(0), demo)  # no load known
     with pytest.raises(ValueError, match="payload_mode"):
         SceneSettings(payload_mode="heavy")
+
+
+def test_locomotion_task_metrics_progress_and_end_region():
+    """Along an L-shaped 4 m path: a pelvis that stops halfway has progress 0.5 and has not reached
+    the end region; one that reaches the end has 1.0; target-region scenes have NaN."""
+    from ergorl.sim.scenes import Scene, path_progress
+
+    path = np.array([[0.0, 0.0], [1.0, 0.0], [2.0, 0.0], [2.0, 1.0], [2.0, 2.0]])
+    assert path_progress(path[:3] + [0.0, 0.1], path) == pytest.approx(2.1 / 4.0)  # (2, 0.1) lies on the second leg
+    assert path_progress(path, path) == pytest.approx(1.0)
+    assert path_progress(path[:1], path) == pytest.approx(0.0)
+    corridor = Scene("corridor_corner", 5.0, {"corridor_width_m": 1.0}, walls=[(path[0], path[2]), (path[2], path[4])])
+    keys = np.zeros((3, 5, 3))
+    half = task_metrics(corridor, keys, path[:3], path[-1], path)
+    assert half["path_progress"] == pytest.approx(0.5) and half["end_reached"] == 0.0
+    full = task_metrics(corridor, keys + [2.0, 2.0, 0.0], path, path[-1], path)
+    assert full["path_progress"] == pytest.approx(1.0) and full["end_reached"] == 1.0
+    goal = Scene("target_region", 5.0, {"goal_radius_m": 0.1}, goal=np.zeros(3))
+    assert np.isnan(task_metrics(goal, keys, path[:3], path[-1], path)["path_progress"])
