@@ -26,6 +26,7 @@ import numpy as np
 import pandas as pd
 
 from ergorl.embedded import kinematics as kin
+from ergorl.embedded import walking
 from ergorl.embedded.motions import generate_sequence
 from ergorl.embedded.subject import SubjectHabits
 from ergorl.rates import CONTROL_FPS
@@ -112,8 +113,14 @@ def main() -> None:
     parser.add_argument("--set", nargs="*", default=["enabled=true", "feedforward_velocity=1.5"],
                         help="balance_feedback key=value of the 'on' setting")
     parser.add_argument("--workflow", action="store_true", help="also measure the workflow's references")
+    parser.add_argument("--zmp-com", action="store_true",
+                        help="plan the walks' COM from the ZMP (embedded.walking.PLAN_COM_WITH_ZMP)")
+    parser.add_argument("--zmp-corrections", type=int, default=None, help="multi-body ZMP corrections (default: module's)")
     parser.add_argument("--out", type=Path, default=None, help="CSV of the episodes")
     args = parser.parse_args()
+    walking.PLAN_COM_WITH_ZMP = args.zmp_com
+    if args.zmp_corrections is not None:
+        walking.ZMP_CORRECTIONS = args.zmp_corrections
     logging.basicConfig(level=logging.INFO, format="%(message)s")
     on = replace(BalanceSettings(), **{k: (v.lower() == "true" if v.lower() in ("true", "false") else float(v))
                                        for k, v in (s.split("=", 1) for s in args.set)})

@@ -16,7 +16,7 @@ from ergorl.body.norms import DE_LEVA_MASS_PERCENT
 from ergorl.embedded.kinematics import SIDES, normalize
 from ergorl.smpl.skeleton import JOINT_INDEX
 
-__all__ = ["BodySegment", "BODY_SEGMENTS", "TRUNK_SPLIT", "LIMB_SEGMENTS", "segment_mass_fractions", "center_of_mass",
+__all__ = ["BodySegment", "BODY_SEGMENTS", "TRUNK_SPLIT", "LIMB_SEGMENTS", "segment_mass_fractions", "segment_centres", "center_of_mass",
            "Footprint", "foot_corners", "support_margin"]
 
 
@@ -85,12 +85,18 @@ _SEGMENT_COM = np.array([s.com_fraction for s in BODY_SEGMENTS])
 assert abs(_SEGMENT_MASS.sum() - 1.0) < 1e-9
 
 
-def center_of_mass(joints: np.ndarray) -> np.ndarray:
-    """Whole-body centre of mass (..., 3) from joint positions (..., 24, 3)."""
+def segment_centres(joints: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Centres of mass (..., S, 3) of :data:`BODY_SEGMENTS` from joints (..., 24, 3), and their
+    mass fractions (S,)."""
     proximal = joints[..., _SEGMENT_PROXIMAL, :]
     distal = joints[..., _SEGMENT_DISTAL, :]
-    segment_com = proximal + _SEGMENT_COM[:, None] * (distal - proximal)
-    return np.einsum("s,...sd->...d", _SEGMENT_MASS, segment_com)
+    return proximal + _SEGMENT_COM[:, None] * (distal - proximal), _SEGMENT_MASS
+
+
+def center_of_mass(joints: np.ndarray) -> np.ndarray:
+    """Whole-body centre of mass (..., 3) from joint positions (..., 24, 3)."""
+    segment_com, mass = segment_centres(joints)
+    return np.einsum("s,...sd->...d", mass, segment_com)
 
 
 # --------------------------------------------------------------------------- support polygon

@@ -73,6 +73,7 @@ log = logging.getLogger(__name__)
 ACTIVITIES: tuple[str, ...] = ("stoop_pick", "twist_lift", "squat_pick", "floor_work", "forward_reach", "overhead_work",
                                "walk_turn", "crouch_walk")
 DISTRACTORS: tuple[str, ...] = ("wave", "jump", "sit_down")
+GAIT_ACTIVITIES: frozenset[str] = frozenset({"walk_turn", "crouch_walk"})
 MIN_DURATION_S = 8.0  # every activity fits one (if need be, quicker) cycle between its standing phases
 IK_RESIDUAL_WARN = 1e-4  # m
 
@@ -139,7 +140,8 @@ def generate_sequence(activity: str, rest_joints: np.ndarray, habits: SubjectHab
     n = int(round(duration_s * fps))
     t = np.arange(n) / fps
     total = n / fps
-    planned = _PLANNERS[activity](metrics, habits, rng, t, total)
+    extra = {"load_fraction": load_fraction} if activity in GAIT_ACTIVITIES else {}  # the gait plans its COM with the load
+    planned = _PLANNERS[activity](metrics, habits, rng, t, total, **extra)
     state = solve_body_plan(metrics, planned.plan, load_fraction)
     _check_contacts(activity, planned.plan, state)
     root_orient, pose_body = _to_amass(state)

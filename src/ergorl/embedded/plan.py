@@ -114,7 +114,7 @@ class BodyPlan:
     The pelvis height is either explicit (``pelvis_height``) or follows from the planned knee
     flexion (``knee``) with the feet where they are; either way it never exceeds the legs' reach.
     ``balance`` (0..1) blends in the horizontal pelvis shift that puts the COM over the centre
-    of the support polygon.
+    of the support polygon, or over ``com_target`` where given (a walk's dynamically planned COM).
     """
 
     pelvis_xy: np.ndarray  # (N, 2) nominal horizontal pelvis position
@@ -128,6 +128,7 @@ class BodyPlan:
     balance: np.ndarray  # (N,)
     pelvis_height: np.ndarray | None = None  # (N,)
     knee: np.ndarray | None = None  # (N,) knee flexion when pelvis_height is None
+    com_target: np.ndarray | None = None  # (N, 2) where balance puts the COM (None: the support centre)
 
     @property
     def n_frames(self) -> int:

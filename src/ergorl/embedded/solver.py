@@ -145,7 +145,8 @@ def support_centre(metrics: BodyMetrics, feet: FootTracks) -> np.ndarray:
 
 def solve_body_plan(metrics: BodyMetrics, plan: BodyPlan, load_fraction: float = 0.0) -> PoseState:
     """IK for every frame; where ``balance`` > 0 the pelvis shifts to bring the COM of body and
-    load (``load_fraction`` of the body mass at the hands; 0: no load) over the feet.
+    load (``load_fraction`` of the body mass at the hands; 0: no load) over the feet (over the
+    plan's ``com_target`` where it has one: a dynamically planned COM, e.g. of a walk).
 
     The shift that balances fully is found by fixed-point iteration (the COM follows the pelvis
     with a gain just below one), then applied in proportion to ``balance``.
@@ -157,7 +158,7 @@ def solve_body_plan(metrics: BodyMetrics, plan: BodyPlan, load_fraction: float =
     active = np.flatnonzero(plan.balance > 0.0)
     if active.size:
         sub = _take(plan, active)
-        target = support_centre(metrics, sub.feet)
+        target = support_centre(metrics, sub.feet) if plan.com_target is None else sub.com_target
         shift = np.zeros((active.size, 2))
         for _ in range(BALANCE_MAX_ITERATIONS):
             state = _pose_for_pelvis(metrics, sub, sub.pelvis_xy + shift, pelvis_rotation[active],

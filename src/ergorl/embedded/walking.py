@@ -13,6 +13,7 @@ import numpy as np
 from scipy.interpolate import CubicSpline
 from scipy.ndimage import gaussian_filter1d, minimum_filter1d
 
+from ergorl.embedded import balance as body_balance
 from ergorl.embedded import kinematics as kin
 from ergorl.embedded.gait import (
     CARRY_DROP, CARRY_FORWARD, CROUCH_WALK, GAIT_ENVELOPE_WINDOW, GAIT_REACH_MARGIN, MIN_STEPS, SWING_LIFT_KEYS,
@@ -22,9 +23,19 @@ from ergorl.embedded.gait import (
 from ergorl.embedded.plan import CONTACT_FLAT, CONTACT_SWING, CONTACT_TOE, BodyPlan, FootTracks, HandPlan
 from ergorl.embedded.profiles import Keyframes, minimum_jerk, minimum_jerk_integral, window_bump, wrap_angle
 from ergorl.embedded.schedule import FINAL_STAND_S, INITIAL_STAND_S, MotionSegment, jitter
-from ergorl.embedded.solver import reach_limited_height
+from ergorl.embedded.solver import PoseState, reach_limited_height, solve_body_plan
 from ergorl.embedded.stance import KNEE_STAND, ActivityPlan, Stance, solve_posture
 from ergorl.embedded.subject import LEFT, RIGHT, BodyMetrics, SubjectHabits, heading_frame
+from ergorl.embedded.zmp import lipm_com, multibody_zmp
+
+ZMP_GRID_DT = 0.01  # s: grid of the COM plan (frame-rate independent; splined to the frames)
+ZMP_PAD_S = 1.0  # s of standing before and after the motion on that grid (the COM ends pinned there)
+ZMP_CORRECTIONS = 0  # multi-body corrections of the cart-table plan (Kajita's two-stage scheme)
+PELVIS_OFFSET_ROUNDS = 2  # rounds of matching the nominal pelvis (and its reach-limited height) to the solved one
+ZMP_CORRECTION_CLIP = 0.05  # m: largest multi-body ZMP error corrected per round (landing spikes)
+ZMP_SMOOTH_S = 0.04  # s: Gaussian smoothing of the ZMP reference and of each correction
+TOE_ZMP_BACK = 0.03  # m: during heel-off the stance ZMP lies this far behind the foot joint (inside the sole)
+WEIGHT_SHIFT_LEAD = 0.3  # s: the weight moves onto the first stance foot from this long before ``t_walk0 + ...``
 
 class GaitPlanner:
     """Footsteps along a path, pelvis progression, sway, bob and arm swing of a walk.
@@ -52,6 +63,7 @@ class GaitPlanner:
         self.sides = np.array([first if k % 2 == 1 else 1 - first for k in range(self.n_steps + 1)])  # 0: initial
         self.balance_lead = self._standing_balance_lead()
         self.steps = self._footsteps()
+        self.pelvis_offset: CubicSpline | None = None  # horizontal pelvis shift towards a planned COM
         self.height = self._design_height(total)
 
     def _time_steps(self, rng: np.random.Generator, tempo: float, total: float) -> None:
@@ -200,6 +212,8 @@ class GaitPlanner:
         heading = self.path.heading(s)
         forward, left = heading_frame(heading)
         xy = self.path.position(s) + self.balance_lead * forward[:, :2] + self.lateral_sway(t)[:, None] * left[:, :2]
+        if self.pelvis_offset is not None:
+            xy = xy + self.pelvis_offset(t)
         return xy, heading + self.pelvic_rotation(t)
 
     def _reach_limit(self, t: np.ndarray, posture: Mapping[str, Keyframes]) -> np.ndarray:
@@ -260,8 +274,10 @@ class GaitPlanner:
         starts = [0.0] + marks[:-1]
         return [MotionSegment(a, b, action) for a, b, action in zip(starts, marks, actions)]
 
-    def plan(self, t: np.ndarray) -> BodyPlan:
-        """The body plan of the walk at times ``t`` (N,)."""
+    def plan(self, t: np.ndarray, com_target: np.ndarray | None = None) -> BodyPlan:
+        """The body plan of the walk at times ``t`` (N,); with ``com_target`` (N, 2) the solver
+        puts the COM there in every frame (a dynamically planned COM), else it balances the
+        standing phases over the feet as before."""
         posture = self.posture()
         xy, heading = self.pelvis_xy_heading(t)
         n = t.shape[0]
@@ -270,8 +286,87 @@ class GaitPlanner:
         return BodyPlan(
             pelvis_xy=xy, heading=heading, pelvis_pitch=posture["pelvis_pitch"](t), spine=spine,
             neck=posture["neck"](t), collar=np.zeros((n, 2)), feet=self.feet(t),
-            hands=self.hands(t, xy, heading), balance=self.balance(t), pelvis_height=self.pelvis_height(t),
+            hands=self.hands(t, xy, heading), pelvis_height=self.pelvis_height(t),
+            balance=self.balance(t) if com_target is None else np.ones(n), com_target=com_target,
         )
+
+    # ---------------------------------------------------------------- dynamically feasible COM
+
+    def support_weight(self, t: np.ndarray) -> np.ndarray:
+        """Share (N,) of the weight on the left foot: 1/2 standing, all on the stance foot in each
+        swing, handed over linearly in each double support (the first shift starts
+        ``WEIGHT_SHIFT_LEAD`` before the walk's weight shift, the last ends a step after the last landing)."""
+        def share(side: int) -> float:
+            return 1.0 if side == LEFT else 0.0
+
+        toe_off = self.land - self.t_swing
+        times = [self.t_walk0 - WEIGHT_SHIFT_LEAD, float(toe_off[0])]
+        values = [0.5, share(1 - int(self.sides[1]))]
+        for k in range(1, self.n_steps + 1):
+            landed = int(self.sides[k])
+            end = float(toe_off[k]) if k < self.n_steps else float(self.land[k - 1] + self.step_time)
+            times += [float(self.land[k - 1]), end]
+            values += [share(1 - landed), share(landed) if k < self.n_steps else 0.5]
+        return np.interp(t, times, values)
+
+    def zmp_reference(self, t: np.ndarray) -> np.ndarray:
+        """Where the ZMP should be (N, 2): each foot's point (its sole centre while flat,
+        ``TOE_ZMP_BACK`` behind the foot joint during heel-off) weighted by :meth:`support_weight`."""
+        feet = self.feet(t)
+        ankles = feet.ankles(self.metrics.skeleton)
+        rotations = feet.rotations()
+        points = np.empty((t.shape[0], 2, 2))
+        for side in (LEFT, RIGHT):
+            centre = body_balance.foot_corners(ankles[:, side], feet.pivot[:, side], rotations[:, side],
+                                               self.metrics.footprint).mean(axis=1)
+            forward, _ = heading_frame(feet.yaw[:, side])
+            toe = feet.pivot[:, side, :2] - TOE_ZMP_BACK * forward[:, :2]
+            points[:, side] = np.where((feet.contact[:, side] == CONTACT_TOE)[:, None], toe, centre)
+        w = self.support_weight(t)[:, None]
+        return w * points[:, LEFT] + (1.0 - w) * points[:, RIGHT]
+
+    def feasible_com(self, total: float, load_fraction: float) -> CubicSpline:
+        """The horizontal COM (a spline of time) whose ZMP follows :meth:`zmp_reference`.
+
+        On a ``ZMP_GRID_DT`` grid padded by ``ZMP_PAD_S`` of standing: the cart-table COM
+        (:func:`~ergorl.embedded.zmp.lipm_com`, COM height of the solved standing-balanced
+        plan), then ``ZMP_CORRECTIONS`` times: solve the body on the grid, take the ZMP of its
+        segments and load (:func:`~ergorl.embedded.zmp.multibody_zmp`) and move the cart-table
+        reference by the (smoothed) error.
+        """
+        dt = ZMP_GRID_DT
+        grid = np.arange(-ZMP_PAD_S, total + ZMP_PAD_S + dt / 2.0, dt)
+        sigma = ZMP_SMOOTH_S / dt
+        reference = gaussian_filter1d(self.zmp_reference(grid), sigma, axis=0, mode="nearest")
+        state = solve_body_plan(self.metrics, self.plan(grid), load_fraction)
+        height = gaussian_filter1d(state.com[:, 2], sigma, mode="nearest")
+        target = reference.copy()
+        com = lipm_com(target, dt, height)
+        # The nominal pelvis follows the planned COM, and its height is redesigned for the legs'
+        # reach there (else the solver's shift would overstretch a leg and drop the pelvis).
+        offset = com - state.com[:, :2]
+        for _ in range(PELVIS_OFFSET_ROUNDS):
+            self.pelvis_offset = CubicSpline(grid, offset, axis=0)
+            self.height = self._design_height(total)
+            solved = solve_body_plan(self.metrics, self.plan(grid, com), load_fraction)
+            pelvis = solved.trans[:, :2] + self.metrics.skeleton.rest[0, :2]
+            offset = offset + pelvis - self.pelvis_xy_heading(grid)[0]
+        self.pelvis_offset = CubicSpline(grid, offset, axis=0)
+        self.height = self._design_height(total)
+        for _ in range(ZMP_CORRECTIONS):
+            state = solve_body_plan(self.metrics, self.plan(grid, com), load_fraction)
+            error = np.clip(reference - self._body_zmp(state, load_fraction, dt), -ZMP_CORRECTION_CLIP, ZMP_CORRECTION_CLIP)
+            target += gaussian_filter1d(error, sigma, axis=0, mode="nearest")
+            com = lipm_com(target, dt, height)
+        return CubicSpline(grid, com, axis=0)
+
+    @staticmethod
+    def _body_zmp(state: PoseState, load_fraction: float, dt: float) -> np.ndarray:
+        """ZMP (N, 2) of the solved body's segments and the load (half at each hand joint)."""
+        centres, masses = body_balance.segment_centres(state.joints)
+        hands = state.joints[:, [kin.JOINT_INDEX["left_hand"], kin.JOINT_INDEX["right_hand"]]].mean(axis=1)
+        points = np.concatenate([centres, hands[:, None]], axis=1)
+        return multibody_zmp(points, np.append(masses, load_fraction), dt)
 
     def hands(self, t: np.ndarray, pelvis_xy: np.ndarray, heading: np.ndarray) -> HandPlan:
         """Swinging relaxed arms, or (``style.carry``) both hands holding the load in front of the
@@ -296,9 +391,17 @@ class GaitPlanner:
                 "initial_heading": self.path.heading0}
 
 
+PLAN_COM_WITH_ZMP = False  # opt-in (issue 24): measured, it does not yet make RTO execute the walks (README)
+
+
 def plan_gait(activity: str, metrics: BodyMetrics, habits: SubjectHabits, rng: np.random.Generator,
-               t: np.ndarray, total: float) -> ActivityPlan:
-    """Walk with a turn (``walk_turn``) or crouch-walk straight (``crouch_walk``), standing before and after."""
+              t: np.ndarray, total: float, load_fraction: float = 0.0) -> ActivityPlan:
+    """Walk with a turn (``walk_turn``) or crouch-walk straight (``crouch_walk``), standing before
+    and after; with :data:`PLAN_COM_WITH_ZMP` the COM is planned so that the ZMP stays in the
+    support (:meth:`GaitPlanner.feasible_com`; ``load_fraction``: the load at the hands / body mass)."""
     style = WALK if activity == "walk_turn" else CROUCH_WALK
     planner = GaitPlanner(style, metrics, habits, rng, total, turn=activity == "walk_turn")
-    return ActivityPlan(planner.plan(t), planner.segments(total), planner.params())
+    if not PLAN_COM_WITH_ZMP:
+        return ActivityPlan(planner.plan(t), planner.segments(total), planner.params())
+    com = planner.feasible_com(total, load_fraction)
+    return ActivityPlan(planner.plan(t, com(t)), planner.segments(total), planner.params())
