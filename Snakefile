@@ -35,6 +35,7 @@ rule all:
         rules.evaluate_risk.output.report,
         rules.risk_calibration_figure.output.figure,
         rules.risk_terms_figure.output.figure,
+        rules.static_optimisation.output.summary,
         rules.observation_stats.output.stats,
         rules.evaluate_prior.output.report,
         rules.prior_figure.output.figure,
