@@ -39,4 +39,5 @@ rule all:
         rules.prior_figure.output.figure,
         policies(),
         rules.tables.output,
+        new_worker_table(),
         rules.evaluation_figures.output,

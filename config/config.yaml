@@ -231,6 +231,9 @@ evaluation:                  # rules evaluation_initialisations, evaluate_policy
   path_scale_m: 0.5          # locomotion goal error that counts as fully failed
   goal_tolerance_m: 0.05     # task objective: a hand within this beyond the target region's radius
   path_tolerance_m: 0.5      # task objective (locomotion): final pelvis within this of the demonstration's end
+  heldout_subjects: auto     # new workers, held out of every training stage and evaluated as split new_workers (Table 4):
+                             # auto (a seeded heldout_fraction of the workers) | a list of subject ids | [] = none
+  heldout_fraction: 0.25     # heldout_subjects auto: the share of the workers held out (at least one, never all)
   tables:                    # which methods (and RTO) each of the paper's tables has, in column order
     table1: [rto, spo, ppo, proposed]
     table2: [spo, ppo, proposed]

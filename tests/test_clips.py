@@ -81,6 +81,24 @@ def test_demonstration_loads_reach_the_index(dataset, smpl_dir):
                     ClipSettings(), demo_loads_tsv=dataset / "bad.tsv")
 
 
+def test_held_out_workers_get_the_new_workers_split(dataset, smpl_dir):
+    from ergorl.data.workers import NEW_WORKERS, HeldoutWorkers
+    from ergorl.errors import ConfigError
+
+    index = build_clips(dataset / "amass", dataset / "babel", smpl_dir, PerClipOutputs.under(dataset / "h1"), CATEGORIES,
+                        ClipSettings(stride_frames=30), heldout=HeldoutWorkers(("DS_s2",)))
+    assert set(index.loc[index.subject_id == "DS_s2", "split"]) == {NEW_WORKERS}
+    assert set(index.loc[index.subject_id == "DS_s1", "split"]) == {"train"}
+    assert set(index.babel_split) == {"train"}  # the BABEL split is kept
+    pd.testing.assert_frame_equal(pd.read_parquet(dataset / "h1" / "index.parquet"), index)
+    auto = build_clips(dataset / "amass", dataset / "babel", smpl_dir, PerClipOutputs.under(dataset / "h2"), CATEGORIES,
+                       ClipSettings(stride_frames=30), heldout=HeldoutWorkers(), seed=0)
+    assert auto.groupby("subject_id").split.first().tolist().count(NEW_WORKERS) == 1  # a quarter of 2, at least one
+    with pytest.raises(ConfigError, match="DS_s7"):
+        build_clips(dataset / "amass", dataset / "babel", smpl_dir, PerClipOutputs.under(dataset / "h3"), CATEGORIES,
+                    ClipSettings(stride_frames=30), heldout=HeldoutWorkers(("DS_s7",)))
+
+
 def test_clip_joints_follow_the_motion(dataset, smpl_dir):
     index = build_clips(dataset / "amass", dataset / "babel", smpl_dir, PerClipOutputs.under(dataset / "clips"), CATEGORIES, ClipSettings())
     clip = load_clip(index.path.iloc[0])

@@ -94,3 +94,15 @@ def test_cross_key_checks(config, key, value, needle):
     section[key[-1]] = value
     (problem,) = consistency_problems(config)
     assert needle in problem
+
+
+def test_held_out_workers_need_the_seen_workers_val_split(config):
+    config["evaluation"]["splits"] = ["train"]
+    config["evaluation"]["heldout_subjects"] = "auto"
+    (problem,) = consistency_problems(config)
+    assert "evaluation.heldout_subjects" in problem and "add val to evaluation.splits" in problem
+    config["evaluation"]["heldout_subjects"] = []
+    assert consistency_problems(config) == []
+    config["evaluation"]["splits"] = ["val"]
+    config["evaluation"]["heldout_subjects"] = ["ErgoSynth_S01"]
+    assert consistency_problems(config) == []

@@ -23,8 +23,9 @@ from ergorl.errors import DataFormatError
 from ergorl.risk.features import N_FEATURES
 from ergorl.sim.tables import JOINT_NAMES
 
-VAL_CLIP = "ErgoSynth_S01__S01-squat-pick-03__f00000"  # a held-out (val) crouch clip of the smoke run
-SUBJECT = "ErgoSynth_S01"
+VAL_CLIP = "ErgoSynth_S03__S03-squat-pick-03__f00000"  # a held-out (val) crouch clip of a seen worker of the smoke run
+SUBJECT = "ErgoSynth_S03"
+NEW_WORKER = "ErgoSynth_S01"  # the smoke run's worker held out of everything (evaluation.heldout_subjects: auto)
 
 
 @pytest.fixture(scope="module")
@@ -132,6 +133,9 @@ def test_smplx_recording_with_a_subject_file(workdir, tmp_path):
     report = json.loads((out / "report.json").read_text())
     assert report["subject"]["subject_id"] == "worker-7" and report["subject"]["rom_trunk_flexion_deg"] == 60.0
     assert report["subject"]["stature_m"] == 1.76 and report["payload_kg"] == [10.0]
+    (age,) = [w for w in report["warnings"] if w["name"] == "subject_age_default"]  # worker.yaml has no age_years
+    assert age["details"]["file"] == str(subject) and report["subject"]["age_years"] == 40.0
+    assert "subject_age_default" in (out / "advice.md").read_text()
     assert report["span_s"] == pytest.approx([0.5, 4.5])
     assert report["category"] in ("stoop_bend", "crouch", "reach", "overhead", "turning_locomotion")
     assert not (out / "comparison.gif").exists()
@@ -366,9 +370,12 @@ def test_batch_mode_writes_a_summary_and_survives_a_corrupt_file(workdir, val_mo
     assert ok["mean_risk_original"].between(1, 15).all() and ok["risk_verdict"].isin(["lower", "unchanged", "higher"]).all()
     assert ok["main_correction"].str.contains("deg").all() and (ok["peak_l5s1_n_original"] > 0).all()
     assert sorted(p.name for p in out.iterdir()) == ["morning", "noon", "summary.csv", "summary.md"]
+    assert ok["warnings"].str.contains("subject_age_default").all()  # workers.tsv has no age_years column
     for name in ("morning", "noon"):
         report = json.loads((out / name / "report.json").read_text())
         assert report["payload_kg"] == [10.0] and report["span_s"] == pytest.approx([0.0, 4.0])
+        (age,) = [w for w in report["warnings"] if w["name"] == "subject_age_default"]
+        assert age["details"]["file"] == f"{workers} (the row of {name}_poses.npz)" and str(workers) in age["message"]
     assert "| corrupt_poses.npz | failed: DataFormatError" in (out / "summary.md").read_text()
 
 
@@ -428,15 +435,15 @@ def test_a_chained_state_lands_on_the_next_clips_first_frame(workdir, tmp_path):
     from ergorl.sim.humanoid import write_humanoid_xml
 
     clips = pd.read_parquet(workdir / "results" / "clips" / "index.parquet").set_index("clip_id")
-    walk = Path(clips.loc["ErgoSynth_S01__S01-walk-turn-07__f00000", "amass_path"])
+    walk = Path(clips.loc[f"{NEW_WORKER}__S01-walk-turn-07__f00000", "amass_path"])
     motion = _write_cut(walk if walk.is_absolute() else workdir / walk, tmp_path / "walk_poses.npz", "mirror")
     config = workflow_config(workdir, ["config/smoke.yaml"])
     files = WorkflowFiles.of(config, workdir)
     smpl_dir = files.smpl_dir if files.smpl_dir.is_absolute() else workdir / files.smpl_dir
     recording = load_recording(motion, smpl_dir, 240, 64, None, 10.2)
-    subject = known_subject(workdir / files.subjects, SUBJECT)
+    subject = known_subject(workdir / files.subjects, NEW_WORKER)  # the walk's own worker
     humanoids = tmp_path / "humanoids"
-    write_humanoid_xml(subject, humanoids / f"{SUBJECT}.xml", **config["humanoid"])
+    write_humanoid_xml(subject, humanoids / f"{NEW_WORKER}.xml", **config["humanoid"])
     index = _retarget(recording, "turning_locomotion", subject, 0.0, humanoids, tmp_path).set_index("clip_id")
     a, b = recording.clips
     ra, rb = (np.load(index.loc[c.clip_id, "path"]) for c in (a, b))
@@ -590,6 +597,20 @@ def test_named_warnings_for_subjects_payloads_and_failing_categories(tmp_path, c
     assert fails.name == "category_fails_in_evaluation" and rates == {"val": {"success": 0.25, "episodes": 4}}
     assert category_warnings(tmp_path / "eval", "proposed", 0, "crouch")[0] == []
     assert category_warnings(tmp_path / "eval", "proposed", 0, "overhead") == ([], {})
+
+
+def test_a_worker_file_without_age_gets_a_named_warning(tmp_path, caplog):
+    from ergorl.correct.checks import WARNING_NAMES, age_warnings
+
+    worker = tmp_path / "worker.yaml"
+    with caplog.at_level("WARNING"):
+        (warning,) = age_warnings({"sex": "male", "stature_m": 1.8, "mass_kg": 80.0}, worker)
+    assert warning.name == "subject_age_default" and warning.name in WARNING_NAMES
+    assert warning.message.startswith(f"{worker} has no age_years: the worker is taken to be 40 years old")
+    assert "add age_years" in warning.message and str(worker) in caplog.text and "[subject_age_default]" in caplog.text
+    assert warning.details == {"file": str(worker), "key": "age_years", "default_years": 40.0}
+    assert age_warnings({"sex": "male", "stature_m": 1.8, "mass_kg": 80.0, "age_years": 52.0}, worker) == []
+    assert age_warnings(None, None) == []  # --subject-id: a subject of the workflow's own table
 
 
 def test_workers_tables_are_checked(tmp_path):

@@ -9,9 +9,11 @@ from hypothesis import given, settings, strategies as st
 
 from ergorl.errors import ConfigError
 from ergorl.risk.features import FEATURE_INDEX, N_FEATURES
+from ergorl.data.workers import NEW_WORKERS
 from ergorl.evaluation.initialisations import (
-    InitialisationSettings, draw_initialisations, episodes_of, reset_options, stratified_clips,
+    InitialisationSettings, draw_initialisations, episodes_of, reset_options, split_number, stratified_clips,
 )
+from ergorl.evaluation.job import teacher_seed
 from ergorl.evaluation.metrics import (
     MetricSettings, across_seeds, episode_metrics, held_to_horizon, mean_squared_jerk, seed_summary, survived_jerk,
     with_smoothness,
@@ -19,7 +21,8 @@ from ergorl.evaluation.metrics import (
 from ergorl.evaluation.recorder import EpisodeRecord
 from ergorl.evaluation.scoring import ScoringSettings, WindowScores, score_episodes, scored_steps
 from ergorl.evaluation.tables import (
-    CLAIMS, build_table, cell, method_statistics, paper_comparison, verdict, write_tables,
+    CLAIMS, build_table, cell, method_statistics, new_worker_table, paper_comparison, table4_methods, verdict,
+    write_new_worker_table, write_tables,
 )
 from ergorl.sim.tables import FREE_JOINT_NQ, KEY_SITES
 
@@ -65,6 +68,25 @@ def test_an_unknown_split_is_named():
     table = draw_initialisations(_index(), InitialisationSettings(4, ("val",), 10), [0], 0)
     with pytest.raises(ConfigError, match="seed 3"):
         episodes_of(table, "val", 3)
+
+
+def test_new_workers_get_their_own_draws_and_leave_the_others_unchanged():
+    index = pd.concat([_index(), pd.DataFrame([{"clip_id": f"new-{c}-{k}", "category": c, "subject_id": "N1",
+                                                "split": NEW_WORKERS} for c in CATEGORIES for k in range(2)])])
+    plain = draw_initialisations(index, InitialisationSettings(40, ("val", "train"), 1000), [0, 1], 0)
+    settings = InitialisationSettings(40, ("val", "train"), 1000, new_workers=True)
+    assert settings.all_splits == ("val", "train", NEW_WORKERS)
+    table = draw_initialisations(index, settings, [0, 1], 0)
+    pd.testing.assert_frame_equal(table[table.split != NEW_WORKERS].reset_index(drop=True), plain)  # Tables 1-3 as before
+    new = episodes_of(table, NEW_WORKERS, 0)
+    assert len(new) == 40 and set(new.subject_id) == {"N1"} and new.category.value_counts().to_dict() == {c: 8 for c in CATEGORIES}
+    assert not new[["clip_id", "scene_index"]].equals(episodes_of(table, NEW_WORKERS, 1)[["clip_id", "scene_index"]])
+    assert split_number(NEW_WORKERS, ("val",)) == split_number(NEW_WORKERS, ("val", "train", "test")) == 3
+    assert [split_number(s, ("val", "train")) for s in ("val", "train")] == [0, 1]
+    seeds = {teacher_seed(0, 0, split, ["val", "train"]) for split in ("val", "train", NEW_WORKERS)}
+    assert len(seeds) == 3 and teacher_seed(0, 0, NEW_WORKERS, ["val"]) == teacher_seed(0, 0, NEW_WORKERS, ["val", "train"])
+    with pytest.raises(ConfigError, match="evaluation.heldout_subjects"):
+        draw_initialisations(_index(), settings, [0], 0)  # no clip of a new worker
 
 
 # -------------------------------------------------------------------------------------------- scoring
@@ -314,3 +336,33 @@ def test_the_gate_scripts_report_survival_not_success(monkeypatch):
     for row in (gate, probe):
         assert row["survived"] == 0.75 and "success" not in row
     assert gate["by_category"] == {"crouch": 1.0, "reach": 0.5}
+
+
+def test_table4_puts_the_new_workers_beside_the_seen_ones(tmp_path):
+    seen = _summaries({"rto": 8.0, "proposed": 7.0, "ppo": 7.5})
+    new = [{**s, "split": NEW_WORKERS, "metrics": {**s["metrics"], "mean_risk": s["metrics"]["mean_risk"] + 0.5 + 0.1 * s["seed"],
+                                                    "success": s["metrics"]["success"] - 0.2}} for s in seen]
+    new = [s for s in new if s["method"] != "ppo"]  # ppo has no new-worker evaluation: left out
+    table, numeric = new_worker_table(seen + new, ["rto", "proposed", "ppo"], LABELS)
+    assert list(table.columns) == ["RTO", "Proposed"]
+    assert list(table.index) == [f"{m}: {w}" for m in ("Mean risk", "Tail prob.", "Success")
+                                 for w in ("new workers", "seen workers", "gap (new − seen)")]
+    # seen: 7.0 +- 0.1 (Table 1's cell); new: seen + 0.5 + 0.1 seed = 7.4, 7.6, 7.8; gap per seed 0.5, 0.6, 0.7
+    assert table.loc["Mean risk: seen workers", "Proposed"] == "7.00 ± 0.10"
+    assert table.loc["Mean risk: new workers", "Proposed"] == "7.60 ± 0.20"
+    assert table.loc["Mean risk: gap (new − seen)", "Proposed"] == "+0.60 ± 0.10"
+    assert table.loc["Success: gap (new − seen)", "RTO"] == "-0.20 ± 0.00"
+    gap = numeric[(numeric.method == "proposed") & (numeric.metric == "mean_risk") & (numeric.workers == "gap")].iloc[0]
+    assert gap["mean"] == pytest.approx(0.6) and gap["sd"] == pytest.approx(0.1) and gap["seeds"] == 3
+    assert set(numeric.workers) == {"new", "seen", "gap"}
+    evaluation = {"tables": {"table1": ["rto", "spo", "ppo", "proposed"]}, "labels": LABELS}
+    assert table4_methods(evaluation, seen + new) == ["rto", "spo", "ppo", "proposed"]
+    assert table4_methods({"tables": {"table1": ["rto"], "table4": ["proposed"]}}, seen) == ["proposed"]
+    assert table4_methods({"tables": {"table1": ["rto", "ppo"]}}, seen + new) == ["rto", "ppo", "proposed"]
+    paths = write_new_worker_table(seen + new, evaluation, tmp_path / "table4_new_workers")
+    assert [p.name for p in paths] == ["table4_new_workers.csv", "table4_new_workers.md", "table4_new_workers.tex"]
+    assert "| Mean risk: gap (new − seen)" in paths[1].read_text() and paths[2].read_text().startswith("\\begin{table}")
+    with pytest.raises(ValueError, match="seeds"):
+        new_worker_table(seen + new[:-1], ["proposed"], LABELS)  # seed 2 of proposed only on val
+    with pytest.raises(ValueError, match="no method"):
+        new_worker_table(seen, ["rto"], LABELS)

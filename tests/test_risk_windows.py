@@ -148,3 +148,22 @@ def test_subject_split_holds_out_whole_workers():
         assign_split(clip_split[:2], subjects[:2], "subject", 0.5, 0)
     with pytest.raises(ValueError, match="split_by"):
         WindowSettings(split_by="random")
+
+
+def test_new_workers_are_left_out_of_the_windows(dataset, tmp_path):
+    """A held-out worker's clip (split new_workers) is never rolled out: here its subject is not
+    even in the subject table, which would fail the collection if it were."""
+    d, summary, _ = dataset
+    index = pd.DataFrame([{"clip_id": c, "subject_id": "S1", "category": "stoop_bend", "split": split,
+                           "path": str(d / f"{c}.npz")} for c, split in (("c_train", "train"), ("c_val", "val"))]
+                         + [{"clip_id": "c_new", "subject_id": "N1", "category": "stoop_bend", "split": "new_workers",
+                             "path": str(d / "c_train.npz")}])
+    subject = H.synthetic_subject(1.7, 70.0, "female")
+    subject.update(subject_id="S1", bmi=70.0 / 1.7**2)
+    settings = SceneSettings(payload_mode="range", payload_kg=(2.0, 4.0))
+    left_out = build_windows(index, pd.DataFrame([subject]), d / "humanoids", tmp_path / "w.npz", SETTINGS, SPEC,
+                             settings, SafetyLimits(), seed=3)
+    assert left_out["new_worker_clips_left_out"] == 1 and summary["new_worker_clips_left_out"] == 0
+    w, before = np.load(tmp_path / "w.npz"), np.load(d / "w.npz")
+    assert "c_new" not in set(w["clip_id"]) and set(w["split"]) == {"train", "val"}
+    np.testing.assert_array_equal(w["X"], before["X"])  # the seen workers' windows are unchanged

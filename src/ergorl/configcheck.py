@@ -108,6 +108,12 @@ def consistency_problems(config: Mapping[str, Any]) -> list[str]:
     if action is not None and limit is not None and action > limit:
         problems.append(f"safety.lumbar_action_limit_n ({action}) > safety.lumbar_limit_n ({limit}): the action "
                         "limit (NIOSH 3400 N) must not exceed the termination limit (6400 N)")
+    heldout = _get(config, "evaluation.heldout_subjects")
+    splits = _get(config, "evaluation.splits")
+    if heldout and splits is not None and "val" not in splits:
+        problems.append(f"evaluation.heldout_subjects is {heldout!r} but evaluation.splits ({list(splits)}) has no val: "
+                        "Table 4 compares the new workers with the seen workers' val split; add val to "
+                        "evaluation.splits or set evaluation.heldout_subjects: []")
     return problems
 
 

@@ -76,6 +76,9 @@ rule clips:
         splits=config["data"]["splits"],
         clips=config["clips"],
         categories=config["selection"]["categories"],
+        # the workers held out of everything (the split new_workers; Table 4)
+        heldout={key: config["evaluation"][key] for key in ("heldout_subjects", "heldout_fraction")},
+        seed=config["seed"],
     log:
         "logs/data/clips.log",
     benchmark:

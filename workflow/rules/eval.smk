@@ -1,8 +1,14 @@
 # Evaluation stage: every method x seed and RTO on fixed randomised initialisations, teacher-scored.
 
+from ergorl.data.workers import NEW_WORKERS, heldout_enabled
+
 EVALUATION = config["evaluation"]
 EVAL_METHODS = ["rto", *METHODS]  # rto: the zero-residual baseline, evaluated per seed on the same episodes
-SPLITS = list(EVALUATION["splits"])
+SPLITS = list(EVALUATION["splits"])  # the seen workers' splits (Tables 1-3)
+# evaluation.heldout_subjects: the workers held out of every training stage are evaluated as the split
+# new_workers (their clips' split from the clips rule on), into Table 4 (rule new_worker_table)
+HELDOUT = heldout_enabled(EVALUATION)
+EVAL_SPLITS = [*SPLITS, NEW_WORKERS] if HELDOUT else SPLITS
 
 
 rule evaluation_initialisations:
@@ -14,6 +20,7 @@ rule evaluation_initialisations:
         table="results/eval/initialisations.parquet",
     params:
         evaluation={key: EVALUATION[key] for key in ("episodes_per_seed", "splits", "scene_pool")},
+        new_workers=HELDOUT,
         seeds=SEEDS,
         seed=config["seed"],
     log:
@@ -55,7 +62,7 @@ rule evaluate_policy:
     wildcard_constraints:
         method="|".join(EVAL_METHODS),
         seed=r"\d+",
-        split="|".join(SPLITS),
+        split="|".join(EVAL_SPLITS),
     params:
         config={**{key: config[key] for key in ("rl", "risk", "safety", "scenes", "seed")},
                 "evaluation": {key: EVALUATION[key] for key in EVALUATION_JOB_KEYS}},
@@ -77,4 +84,4 @@ for _method in EVAL_METHODS:  # one target per method: `snakemake --cores 2 eval
         name:
             f"evaluate_{_method}"
         input:
-            evaluations("summary", [_method]),
+            evaluations("summary", [_method], EVAL_SPLITS),

@@ -1,5 +1,5 @@
 # Report stage: figures and tables (Figure 2, the retargeting check, the RTO outcomes, the risk calibration, the prior,
-# Tables 1-3 and the evaluation figures), each registered for `snakemake --report` with a caption (workflow/report/).
+# Tables 1-4 and the evaluation figures), each registered for `snakemake --report` with a caption (workflow/report/).
 
 
 rule postures:
@@ -114,6 +114,35 @@ rule tables:
         runtime=5,  # minutes: seconds (no benchmark: light rule)
     script:
         "../scripts/tables.py"
+
+
+if HELDOUT:
+
+    rule new_worker_table:
+        """Table 4: every method on the workers held out of everything, beside the seen workers' val split (Table 1's)."""
+        input:
+            summaries=evaluations("summary", splits=["val", NEW_WORKERS]),
+            code=code_inputs("new_worker_table"),
+        output:
+            csv="results/tables/table4_new_workers.csv",
+            md=report("results/tables/table4_new_workers.md", caption="../report/table4_new_workers.rst",
+                      category="Evaluation", subcategory="Tables (new workers)"),
+            tex="results/tables/table4_new_workers.tex",
+        params:
+            evaluation={key: EVALUATION[key] for key in ("tables", "labels")},
+        log:
+            "logs/report/new_worker_table.log",
+        threads: 1
+        resources:
+            mem_mb=1000,
+            runtime=5,  # minutes: a second (no benchmark: light rule)
+        script:
+            "../scripts/new_worker_table.py"
+
+
+def new_worker_table():
+    """Table 4's files (none when evaluation.heldout_subjects is off)."""
+    return list(rules.new_worker_table.output) if HELDOUT else []
 
 
 rule evaluation_figures:

@@ -399,6 +399,13 @@ properties:
       path_scale_m: {type: number, exclusiveMinimum: 0, default: 0.5}
       goal_tolerance_m: {type: number, minimum: 0, default: 0.05}
       path_tolerance_m: {type: number, minimum: 0, default: 0.5}
+      heldout_subjects:        # workers held out of every training stage, evaluated as the split new_workers (Table 4)
+        default: auto
+        oneOf:
+          - {type: string, enum: [auto]}
+          - {type: array, items: {type: string}, uniqueItems: true}
+          - {type: "null"}
+      heldout_fraction: {type: number, exclusiveMinimum: 0, exclusiveMaximum: 1, default: 0.25}
       tables:
         type: object
         additionalProperties: false
@@ -408,6 +415,7 @@ properties:
           table2: {type: array, items: {type: string}}
           table3: {type: array, items: {type: string}}
           extra: {type: array, items: {type: string}}
+          table4: {type: array, items: {type: string}}
       labels:
         type: object
         additionalProperties: {type: string}

@@ -1,5 +1,6 @@
 """Rule clips: BABEL selection, 30 Hz resampling, segmentation, SMPL joints."""
 from ergorl.data.clips import ClipSettings, build_clips
+from ergorl.data.workers import HeldoutWorkers
 from ergorl.outputs import PerClipOutputs
 from ergorl.jobs import workflow_job
 
@@ -14,4 +15,6 @@ with workflow_job(snakemake.log[0], snakemake.threads):
         demo_loads_tsv=snakemake.params.demo_loads or None,
         settings=ClipSettings(**snakemake.params.clips),
         splits=tuple(snakemake.params.splits),
+        heldout=HeldoutWorkers.from_config(snakemake.params.heldout),
+        seed=int(snakemake.params.seed),
     )

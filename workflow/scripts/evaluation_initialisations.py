@@ -7,7 +7,7 @@ from ergorl.jobs import workflow_job
 with workflow_job(snakemake.log[0], snakemake.threads) as log:
     evaluation = snakemake.params.evaluation
     settings = InitialisationSettings(int(evaluation["episodes_per_seed"]), tuple(evaluation["splits"]),
-                                      int(evaluation["scene_pool"]))
+                                      int(evaluation["scene_pool"]), new_workers=bool(snakemake.params.new_workers))
     table = draw_initialisations(pd.read_parquet(snakemake.input.retarget), settings, snakemake.params.seeds,
                                  int(snakemake.params.seed))
     table.to_parquet(snakemake.output.table, index=False)

@@ -181,7 +181,8 @@ def run_job(job: BatchJob) -> BatchRow:
     request = job.request
     if job.worker is not None:
         request = replace(request, subject_file=None, subject_fields=job.worker.fields,
-                          subject_id=job.worker.subject_id)
+                          subject_id=job.worker.subject_id,
+                          subject_source=f"{job.table} (the row of {request.motion.name})")
     check_output(job.out, job.force)
     result, summary = correct_to_folder(request, job.out, job.threshold_deg, job.gif)
     o, k = summary["original"], summary["corrected"]

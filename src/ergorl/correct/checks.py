@@ -16,7 +16,11 @@ logged at WARNING level when it is made and listed in ``report.json`` (``warning
   restricted to the subjects with clips in the retarget index's training split);
 * ``payload_outside_training_range``: the payload outside the range the training scenes drew
   (``scenes.payload_mode`` demo: the training clips' demonstration loads times
-  ``scenes.payload_jitter``; range: ``scenes.payload_kg``).
+  ``scenes.payload_jitter``; range: ``scenes.payload_kg``);
+* ``subject_age_default``: the worker's file (``--subject``, or the row of a batch's workers
+  table) has no ``age_years``, so the population default
+  (:data:`ergorl.body.norms.DEFAULT_AGE_YEARS`) is used; the message names the file, the key and
+  the fix.
 """
 
 from __future__ import annotations
@@ -29,13 +33,14 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from ergorl.body.norms import DEFAULT_AGE_YEARS
 from ergorl.risk.features import SUBJECT_FIELDS
 
 log = logging.getLogger(__name__)
 
 FAILING_SUCCESS = 0.5  # a category "fails" in evaluation below this success rate
 WARNING_NAMES = ("phase_token_absent", "task_inferred", "category_fails_in_evaluation",
-                 "subject_outside_training_range", "payload_outside_training_range")
+                 "subject_outside_training_range", "payload_outside_training_range", "subject_age_default")
 
 
 @dataclass(frozen=True)
@@ -56,6 +61,20 @@ def make_warning(name: str, message: str, **details: Any) -> CorrectionWarning:
         raise ValueError(f"unknown warning name {name!r}; known: {', '.join(WARNING_NAMES)}")
     log.warning("[%s] %s", name, message)
     return CorrectionWarning(name, message, details)
+
+
+def age_warnings(fields: dict[str, Any] | None, source: str | Path | None) -> list[CorrectionWarning]:
+    """``subject_age_default`` when the worker's fields (read from ``source``, a subject file or a
+    workers-table row) have no ``age_years``; none for a subject of the workflow's table (``fields`` None)."""
+    if fields is None or "age_years" in fields:
+        return []
+    where = str(source) if source is not None else "the subject fields"
+    return [make_warning(
+        "subject_age_default",
+        f"{where} has no age_years: the worker is taken to be {DEFAULT_AGE_YEARS:.0f} years old (the population "
+        f"default), and the lumbar limit and the joint strengths depend on age; add age_years (the worker's age in "
+        f"years, e.g. 'age_years: 52' in a YAML file or an age_years column in a TSV) to {where}",
+        file=where, key="age_years", default_years=float(DEFAULT_AGE_YEARS))]
 
 
 def training_subjects(subjects: pd.DataFrame, retarget_index: Path | None, train_split: str) -> pd.DataFrame:

@@ -40,7 +40,9 @@ import numpy as np
 import pandas as pd
 from scipy.spatial.transform import Rotation
 
-from ergorl.correct.checks import CorrectionWarning, category_warnings, make_warning, payload_warnings, subject_warnings
+from ergorl.correct.checks import (
+    CorrectionWarning, age_warnings, category_warnings, make_warning, payload_warnings, subject_warnings,
+)
 from ergorl.correct.inputs import (
     MotionClip, Recording, TaskInference, check_category, infer_task, known_subject, load_recording, read_subject_file,
     recording_load, subject_row, trained_categories, write_clip_file,
@@ -78,6 +80,7 @@ class CorrectionRequest:
     subject_file: Path | None = None
     subject_id: str | None = None
     subject_fields: dict[str, Any] | None = None  # checked subject fields (a batch's workers table), instead of a file
+    subject_source: str | None = None  # where subject_fields came from (named in warnings), e.g. a workers-table row
     policy: Path | None = None
     task: str | None = None
     payload_kg: float | None = None
@@ -398,6 +401,8 @@ def run_correction(request: CorrectionRequest, work: Path) -> CorrectionResult:
         warnings += failing
         warnings += subject_warnings(subject, files.subjects, files.retarget_index, train_split)
         warnings += payload_warnings(payload, cfg.scenes, files.retarget_index, train_split)
+        warnings += age_warnings(fields, request.subject_source if request.subject_fields is not None
+                                 else request.subject_file)
         result = _run(request, cfg, files, choice, recording, models, subject, task.category, payload, payload_source,
                       work)
         result.task, result.warnings, result.category_success = task, warnings, rates

@@ -22,6 +22,7 @@ from ergorl.data.amass import load_amass
 from ergorl.data.babel import BabelSequence, load_babel, resolve_feat_p, slug, subject_id_from_feat_p
 from ergorl.data.resample import resample_motion
 from ergorl.data.selection import categories_from_config, frame_actions, frame_mask, select_windows
+from ergorl.data.workers import NEW_WORKERS, HeldoutWorkers, choose_heldout, mark_new_workers
 from ergorl.outputs import PerClipOutputs
 from ergorl.errors import DataFormatError, ErgoRLError
 from ergorl.rates import CONTROL_FPS
@@ -76,11 +77,16 @@ def build_clips(
     settings: ClipSettings,
     splits: tuple[str, ...] = ("train", "val"),
     demo_loads_tsv: str | Path | None = None,
+    heldout: HeldoutWorkers | None = None,
+    seed: int = 0,
 ) -> pd.DataFrame:
     """Select, resample and segment clips; write the index, the skipped entries and one npz per clip.
 
     ``demo_loads_tsv`` (optional, columns ``feat_p``, ``demo_load_kg``) gives the load carried in
     each recording; the index's ``demo_load_kg`` is NaN for sequences it does not list.
+    ``heldout`` (``evaluation.heldout_subjects``; None: off) puts the clips of the held-out workers
+    in the split ``new_workers`` (:mod:`ergorl.data.workers`, drawn with ``seed``); the index's
+    ``babel_split`` keeps the BABEL split of every clip.
     Returns the index. Raises :class:`ErgoRLError` only when no valid clip remains.
     """
     loads = read_demo_loads(demo_loads_tsv) if demo_loads_tsv else {}
@@ -108,6 +114,11 @@ def build_clips(
             "check data.amass_root, data.babel_dir and selection.categories"
         )
     index = index.sort_values("clip_id").reset_index(drop=True)
+    held = choose_heldout(index["subject_id"], heldout, seed) if heldout is not None else ()
+    index = mark_new_workers(index, held)
+    if held:
+        log.info("new workers (held out of every training and validation split): %s, %d clips; seen workers: %d",
+                 list(held), int((index["split"] == NEW_WORKERS).sum()), index["subject_id"].nunique() - len(held))
     index.to_parquet(outputs.index, index=False)
     log.info("%d clips from %d sequences (%d skipped entries); per category: %s",
              len(index), index["source"].nunique(), len(skipped), index["category"].value_counts().to_dict())

@@ -8,7 +8,10 @@ reference stage use only the first few, so most evaluation scenes are new to eve
 
 Every method of a seed sees the same initialisations: one table, written once by the rule
 ``evaluation_initialisations``, is read by every ``evaluate_policy`` job. Different seeds get
-different draws, from ``numpy.random.default_rng([seed, STREAM, policy seed, split number])``.
+different draws, from ``numpy.random.default_rng([seed, STREAM, policy seed, split number])``
+(:func:`split_number`: the split's position in ``evaluation.splits``; the held-out workers'
+split ``new_workers``, evaluated when ``evaluation.heldout_subjects`` holds any out, has
+:data:`NEW_WORKERS_NUMBER`, so adding it changes no other split's draws).
 Clips are drawn without replacement while the split has enough, stratified over categories by
 round-robin, so that every category appears in proportion.
 """
@@ -21,10 +24,22 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 
+from ergorl.data.workers import NEW_WORKERS
 from ergorl.errors import ConfigError
 
 STREAM = 12  # this stage's stream of the config seed
 COLUMNS = ("split", "seed", "episode", "clip_id", "category", "subject_id", "scene_index", "start_frame")
+NEW_WORKERS_NUMBER = 3  # after the at most three configured splits (val, train, test)
+
+
+def split_number(split: str, splits: Sequence[str]) -> int:
+    """The stream number of ``split``: its position in ``splits`` (``evaluation.splits``), or
+    :data:`NEW_WORKERS_NUMBER` for the held-out workers' split."""
+    if split == NEW_WORKERS:
+        return NEW_WORKERS_NUMBER
+    if split not in splits:
+        raise ConfigError(f"split {split!r} is not in evaluation.splits {list(splits)} (nor {NEW_WORKERS!r})")
+    return list(splits).index(split)
 
 
 @dataclass(frozen=True)
@@ -34,6 +49,12 @@ class InitialisationSettings:
     episodes_per_seed: int = 40
     splits: tuple[str, ...] = ("val", "train")
     scene_pool: int = 1000
+    new_workers: bool = False  # also the held-out workers' split (evaluation.heldout_subjects on)
+
+    @property
+    def all_splits(self) -> tuple[str, ...]:
+        """The configured splits, then ``new_workers`` when it is evaluated."""
+        return (*self.splits, NEW_WORKERS) if self.new_workers else self.splits
 
     def __post_init__(self) -> None:
         if self.episodes_per_seed < 1 or self.scene_pool < 1:
@@ -72,10 +93,12 @@ def draw_initialisations(index: pd.DataFrame, settings: InitialisationSettings, 
     if missing:
         raise ConfigError(f"the retarget index lacks columns {missing}: rerun the retarget rule")
     tables = []
-    for number, split in enumerate(settings.splits):
+    for split in settings.all_splits:
+        number = split_number(split, settings.splits)
         clips = index[index["split"] == split][["clip_id", "category", "subject_id"]]
         if clips.empty:
-            raise ConfigError(f"evaluation.splits names {split!r}, but no retargeted clip is in that split "
+            key = "evaluation.heldout_subjects" if split == NEW_WORKERS else "evaluation.splits"
+            raise ConfigError(f"{key} asks for the split {split!r}, but no retargeted clip is in it "
                               f"(splits present: {sorted(index['split'].unique())})")
         for seed in seeds:
             rng = np.random.default_rng([config_seed, STREAM, int(seed), number])

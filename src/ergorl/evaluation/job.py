@@ -29,7 +29,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from ergorl.evaluation.initialisations import episodes_of, reset_options
+from ergorl.evaluation.initialisations import episodes_of, reset_options, split_number
 from ergorl.evaluation.metrics import MetricSettings, episode_metrics, held_windows, seed_summary
 from ergorl.evaluation.recorder import STEP_ARRAYS, EpisodeRecord, record_episodes
 from ergorl.evaluation.scoring import ScoringSettings, WindowScores, score_episodes
@@ -74,8 +74,8 @@ def metric_settings(evaluation: Mapping[str, Any]) -> MetricSettings:
 
 def teacher_seed(config_seed: int, seed: int, split: str, splits: list[str]) -> int:
     """The teacher's sampling seed of a policy seed and split: the same for every method
-    (common random numbers), different across seeds and splits."""
-    state = np.random.SeedSequence([config_seed, TEACHER_STREAM, seed, splits.index(split)]).generate_state(1)
+    (common random numbers), different across seeds and splits (:func:`split_number`)."""
+    state = np.random.SeedSequence([config_seed, TEACHER_STREAM, seed, split_number(split, splits)]).generate_state(1)
     return int(state[0])
 
 

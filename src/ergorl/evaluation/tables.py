@@ -10,6 +10,9 @@ validation split has the plain names (``table1``), the others a suffix (``table1
 :func:`paper_comparison` puts the paper's numbers beside ours and checks each ordering the paper
 claims: *clear* when the means are ordered and the mean +- SD intervals do not overlap, *in the
 mean* when only the means are ordered, else *no*.
+
+:func:`new_worker_table` is Table 4 (rule ``new_worker_table``): the workers held out of every
+training stage (split ``new_workers``) beside the seen workers' validation split.
 """
 
 from __future__ import annotations
@@ -240,3 +243,75 @@ def write_tables(summaries: Sequence[Mapping[str, Any]], episodes: pd.DataFrame,
             (out_dir / "paper_comparison.md").write_text(paper_comparison(stats, labels, tables))
             written.append(out_dir / "paper_comparison.md")
     return written
+
+
+# ---------------------------------------------------------------------------- Table 4: new workers
+
+NEW_WORKER_METRICS = ("mean_risk", "tail_prob", "success")
+NEW_WORKER_ROWS = (("new", "new workers"), ("seen", "seen workers"), ("gap", "gap (new − seen)"))
+
+
+def _seed_values(summaries: Sequence[Mapping[str, Any]], split: str, method: str, metric: str) -> dict[int, float]:
+    return {int(s["seed"]): float(s["metrics"][metric]) for s in summaries
+            if s["split"] == split and s["method"] == method}
+
+
+def new_worker_table(summaries: Sequence[Mapping[str, Any]], methods: Sequence[str], labels: Mapping[str, str],
+                     new: str = "new_workers", seen: str = "val") -> tuple[pd.DataFrame, pd.DataFrame]:
+    """(formatted, numeric) Table 4: per method of ``methods`` evaluated on both splits, mean ±
+    SD across seeds of mean risk, tail probability and success on the ``new`` workers' split, on
+    the ``seen`` workers' (Table 1's numbers) and of the per-seed gap new − seen (the same policy
+    seed on both). Rows: metric × (new, seen, gap); columns: methods (Table 1's layout). The
+    numeric table has columns method, label, metric, workers (new / seen / gap), mean, sd, seeds."""
+    formatted: dict[str, dict[str, str]] = {}
+    numeric = []
+    for method in methods:
+        column: dict[str, str] = {}
+        for metric in NEW_WORKER_METRICS:
+            values = {"new": _seed_values(summaries, new, method, metric),
+                      "seen": _seed_values(summaries, seen, method, metric)}
+            if not values["new"] or not values["seen"]:
+                break
+            if values["new"].keys() != values["seen"].keys():
+                raise ValueError(f"{method}: seeds {sorted(values['new'])} evaluated on {new!r} but "
+                                 f"{sorted(values['seen'])} on {seen!r}; Table 4 pairs them")
+            values["gap"] = {k: values["new"][k] - values["seen"][k] for k in values["new"]}
+            label, decimals, scale = ROWS[metric]
+            for key, words in NEW_WORKER_ROWS:
+                seeds = sorted(values[key])
+                mean, sd = across_seeds([{metric: values[key][k]} for k in seeds], [metric])[metric]
+                text = cell(mean * scale, sd * scale, decimals, len(seeds))
+                column[f"{label}: {words}"] = f"+{text}" if key == "gap" and mean * scale >= 0 else text
+                numeric.append({"method": method, "label": labels.get(method, method), "metric": metric,
+                                "workers": key, "mean": mean, "sd": sd, "seeds": len(seeds)})
+        else:
+            formatted[labels.get(method, method)] = column
+    if not formatted:
+        raise ValueError(f"no method has evaluations on both the {new!r} and the {seen!r} split")
+    table = pd.DataFrame(formatted)
+    table.index.name = "Metrics"
+    return table, pd.DataFrame(numeric)
+
+
+def table4_methods(evaluation: Mapping[str, Any], summaries: Sequence[Mapping[str, Any]]) -> list[str]:
+    """Table 4's columns: ``evaluation.tables.table4`` if given, else Table 1's methods and then
+    every other evaluated method (RTO and every trained method)."""
+    tables = evaluation.get("tables", {})
+    if tables.get("table4"):
+        return list(tables["table4"])
+    evaluated = list(dict.fromkeys(s["method"] for s in sorted(summaries, key=lambda s: s["method"] != "rto")))
+    return list(dict.fromkeys([*tables.get("table1", []), *evaluated]))
+
+
+def write_new_worker_table(summaries: Sequence[Mapping[str, Any]], evaluation: Mapping[str, Any],
+                           out_base: str | Path) -> list[Path]:
+    """Table 4 (:func:`new_worker_table`) as ``<out_base>.csv`` (numbers), ``.md`` and ``.tex``."""
+    base = Path(out_base)
+    base.parent.mkdir(parents=True, exist_ok=True)
+    table, numeric = new_worker_table(summaries, table4_methods(evaluation, summaries), dict(evaluation.get("labels", {})))
+    paths = [base.with_suffix(".csv"), base.with_suffix(".md"), base.with_suffix(".tex")]
+    numeric.to_csv(paths[0], index=False)
+    paths[1].write_text(to_markdown(table))
+    paths[2].write_text(to_latex(table, "Table 4: new workers (held out of every training stage) beside the seen "
+                                        "workers' validation split"))
+    return paths

@@ -21,7 +21,8 @@ Writes ``windows.npz``: ``X`` (n, N_FEATURES) float32, ``rule_risk`` (n,) smooth
 ``rule_u`` (n,) = (rule_risk - 1) / 14, ``rule_reba`` (n,) discrete, ``split`` (n,) "train"/"val"
 (``split_by="clip"``: the clip's BABEL split, so validation windows come from clips never seen in
 training; ``"subject"``: every clip of a held-out share of the subjects is validation, so
-validation windows come from unseen workers and clips; :func:`assign_split`), ``clip_id``,
+validation windows come from unseen workers and clips; :func:`assign_split`; the clips of the
+workers held out of everything, split ``new_workers``, are left out: :mod:`ergorl.data.workers`), ``clip_id``,
 ``subject_id``, ``category``, ``episode`` (n,), ``terminated`` (n,) bool (the episode's last
 window, and a safety check ended the episode), ``feature_names``, ``feature_blocks``.
 """
@@ -44,6 +45,7 @@ from sklearn.model_selection import GroupShuffleSplit
 from ergorl.risk.features import (
     FEATURE_BLOCKS, EpisodeContext, FeatureSpec, FrameBlock, to_unit, window_features,
 )
+from ergorl.data.workers import NEW_WORKERS
 from ergorl.parallel import map_isolated
 from ergorl.rates import CONTROL_DT_S
 from ergorl.risk.posture import BODIES, FRAMES
@@ -193,6 +195,11 @@ def build_windows(retarget_index: pd.DataFrame, subjects: pd.DataFrame, humanoid
     if settings.episode_steps < spec.window_frames:
         raise ValueError(f"risk.windows.episode_steps ({settings.episode_steps}) must be >= risk.window_frames "
                          f"({spec.window_frames})")
+    new_workers = retarget_index["split"] == NEW_WORKERS  # held out of everything (ergorl.data.workers)
+    if new_workers.any():
+        log.info("leaving out the %d clips of the new workers %s (split %s)", int(new_workers.sum()),
+                 sorted(set(retarget_index.loc[new_workers, "subject_id"])), NEW_WORKERS)
+    retarget_index = retarget_index[~new_workers]
     subject_rows = subjects.set_index("subject_id").to_dict("index")
     missing = sorted(set(retarget_index["subject_id"]) - set(subject_rows))
     if missing:
@@ -233,6 +240,7 @@ def build_windows(retarget_index: pd.DataFrame, subjects: pd.DataFrame, humanoid
                "val_subjects_also_in_train": sorted(set(subject_id[split == "val"].tolist())
                                                     & set(subject_id[split == "train"].tolist())),
                "clips": int(len(set(clip_id))), "clips_failed": failed,
+               "new_worker_clips_left_out": int(new_workers.sum()),
                "rule_risk": {"mean": float(rule_risk.mean()), "p05": float(np.percentile(rule_risk, 5)),
                              "p95": float(np.percentile(rule_risk, 95)), "max": float(rule_risk.max())},
                "tail_threshold": spec.tail_threshold,
