@@ -121,9 +121,9 @@ def test_smoke_workflow_builds_everything(workdir):
 def test_evaluation_builds_the_papers_tables(workdir):
     """Smoke budgets: every method x seed and RTO on the same initialisations, teacher-scored, into Tables 1-3."""
     init = pd.read_parquet(workdir / "results/eval/initialisations.parquet")
-    assert len(init) == 4 * 2  # smoke: 4 per seed, 2 seeds, val only (two splits: tests/test_evaluation.py)
+    assert len(init) == 4 * 2 * 2  # smoke: 4 per seed, 2 seeds, val and new_workers (train: tests/test_evaluation.py)
     methods = ("rto", "spo", "ppo", "proposed", "no_subject")
-    for split in ("val",):
+    for split in ("val", "new_workers"):
         for seed in (0, 1):
             played = [pd.read_parquet(workdir / f"results/eval/{m}/seed_{seed}/{split}/episodes.parquet") for m in methods]
             for table in played:  # the same initialisations for every method of a seed
@@ -156,6 +156,46 @@ def test_evaluation_builds_the_papers_tables(workdir):
 
 
 @pytest.mark.slow
+def test_new_workers_are_held_out_of_everything_and_get_table4(workdir):
+    """evaluation.heldout_subjects (auto: a seeded quarter, 1 of the smoke run's 3 workers): their clips are
+    the split new_workers from the clip index on, so no training or validation stage sees them; Table 4
+    evaluates every method on them beside the seen workers' val split."""
+    from ergorl.data.workers import HeldoutWorkers, choose_heldout
+
+    clips = pd.read_parquet(workdir / "results/clips/index.parquet")
+    held = set(choose_heldout(clips.subject_id, HeldoutWorkers(), seed=0))
+    assert len(held) == 1 and set(clips.loc[clips.split == "new_workers", "subject_id"]) == held
+    assert set(clips.loc[clips.subject_id.isin(held), "split"]) == {"new_workers"}
+    assert set(clips.babel_split) == {"train", "val"}
+    retarget = pd.read_parquet(workdir / "results/retarget/index.parquet").set_index("clip_id")
+    assert (retarget.loc[clips.clip_id, "split"].to_numpy() == clips.split.to_numpy()).all()
+    windows = np.load(workdir / "results/risk/windows.npz")
+    assert not set(windows["subject_id"]) & held  # risk windows: teacher, calibration, student
+    assert json.loads((workdir / "results/risk/windows_summary.json").read_text())["new_worker_clips_left_out"] == \
+        int((clips.split == "new_workers").sum())
+    seen_train = int(((clips.split == "train")).sum())
+    assert json.loads((workdir / "results/rl/env_spec.json").read_text())["statistics"]["clips"] == seen_train
+    init = pd.read_parquet(workdir / "results/eval/initialisations.parquet")
+    assert set(init.loc[init.split == "new_workers", "subject_id"]) == held
+    assert not set(init.loc[init.split == "val", "subject_id"]) & held
+    table4 = (workdir / "results/tables/table4_new_workers.md").read_text().splitlines()
+    assert [c.strip() for c in table4[0].split("|")[1:-1]] == ["Metrics", "RTO", "SPO", "PPO", "Proposed", "W/o Subject"]
+    rows = {line.split("|")[1].strip(): [c.strip() for c in line.split("|")[2:-1]] for line in table4[2:]}
+    assert list(rows) == [f"{m}: {w}" for m in ("Mean risk", "Tail prob.", "Success")
+                          for w in ("new workers", "seen workers", "gap (new − seen)")]
+    table1 = {line.split("|")[1].strip(): [c.strip() for c in line.split("|")[2:-1]]
+              for line in (workdir / "results/tables/table1.md").read_text().splitlines()[2:]}
+    for metric in ("Mean risk", "Tail prob.", "Success"):  # the seen workers' row is Table 1's
+        assert rows[f"{metric}: seen workers"][:4] == table1[metric]
+    numbers = pd.read_csv(workdir / "results/tables/table4_new_workers.csv")
+    assert set(numbers.workers) == {"new", "seen", "gap"} and (numbers.seeds == 2).all()
+    assert set(numbers.method) == {"rto", "spo", "ppo", "proposed", "no_subject"}
+    wide = numbers.pivot_table(index=["method", "metric"], columns="workers", values="mean")
+    np.testing.assert_allclose(wide["gap"], wide["new"] - wide["seen"], atol=1e-12)
+    assert (workdir / "results/tables/table4_new_workers.tex").read_text().startswith("\\begin{table}")
+
+
+@pytest.mark.slow
 def test_rerun_is_a_no_op(workdir):
     result = snakemake(workdir, "all", "-n", "--configfile", "config/smoke.yaml")
     assert "Nothing to be done" in result.stdout + result.stderr
@@ -183,13 +223,15 @@ RISK_RULES = {"risk_windows", "train_teacher", "calibrate_teacher", "distill_stu
 @pytest.mark.parametrize("module, expected", [
     # imported by risk_windows (the rest of the risk stage follows from its output) and, through the risk
     # features' subject descriptors and feature spec, by observation_stats and the policies; not by the prior
-    ("risk/reba.py", RISK_RULES | {"observation_stats", "train_policy", "evaluate_policy", "tables", "evaluation_figures"}),
+    ("risk/reba.py", RISK_RULES | {"observation_stats", "train_policy", "evaluate_policy", "tables", "evaluation_figures",
+                                   "new_worker_table"}),
     ("prior/evaluation.py", {"evaluate_prior", "prior_figure"}),
     ("risk/evaluation.py", {"evaluate_risk", "risk_calibration_figure"}),
     ("report/rto_terminations.py", {"rto_terminations_figure"}),
     ("sim/render.py", {"postures", "evaluation_figures"}),
-    ("evaluation/tables.py", {"tables", "evaluation_figures"}),
-    ("evaluation/metrics.py", {"evaluate_policy", "tables", "evaluation_figures"}),
+    ("evaluation/tables.py", {"tables", "evaluation_figures", "new_worker_table"}),
+    ("evaluation/metrics.py", {"evaluate_policy", "tables", "evaluation_figures", "new_worker_table"}),
+    ("data/workers.py", None),  # clips (the new_workers split) and everything after it
     ("data/selection.py", None),  # clips and everything after it, not the embedded generators
 ])
 def test_touching_a_module_reruns_exactly_its_rules(moved, module, expected):
