@@ -43,6 +43,16 @@ def val_motion(workdir) -> Path:
     return path if path.is_absolute() else workdir / path
 
 
+@pytest.fixture(scope="module")
+def new_worker_motion(workdir) -> Path:
+    """A crouch recording of the worker held out of everything (split new_workers, BABEL's val)."""
+    clips = pd.read_parquet(workdir / "results" / "clips" / "index.parquet")
+    row = clips.set_index("clip_id").loc[f"{NEW_WORKER}__S01-squat-pick-03__f00000"]
+    assert row["split"] == "new_workers" and row["babel_split"] == "val"
+    path = Path(row["amass_path"])
+    return path if path.is_absolute() else workdir / path
+
+
 def _run(workdir: Path, *args: str) -> int:
     cwd = os.getcwd()
     os.chdir(workdir)  # the CLI runs in the workflow directory
@@ -240,18 +250,18 @@ def _write_cut(source: Path, target: Path, mode: str) -> Path:
 
 
 @pytest.fixture(scope="module")
-def long_runs(workdir, val_motion, tmp_path_factory) -> dict[str, Path]:
-    """A 10.2 s recording (two clips) outside the workflow's data, corrected under two names, and
-    once with a load heavy enough to stop the body in the first clip."""
+def long_runs(workdir, new_worker_motion, tmp_path_factory) -> dict[str, Path]:
+    """A 10.2 s recording (two clips) outside the workflow's data, of a worker no model has seen,
+    corrected under two names, and once with a load heavy enough to stop the body in the first clip."""
     root = tmp_path_factory.mktemp("long")
-    first = _write_cut(val_motion, root / "a" / "shift_poses.npz", "mirror")
+    first = _write_cut(new_worker_motion, root / "a" / "shift_poses.npz", "mirror")
     renamed = root / "b" / "renamed copy_poses.npz"
     renamed.parent.mkdir()
     renamed.write_bytes(first.read_bytes())
     outs = {}
     for key, motion, extra in (("first", first, []), ("renamed", renamed, []), ("heavy", first, ["--payload-kg", "40"])):
         outs[key] = root / f"out_{key}"
-        assert _run(workdir, motion, "--subject-id", SUBJECT, "--duration-s", "10.2", "--no-gif", *extra,
+        assert _run(workdir, motion, "--subject-id", NEW_WORKER, "--duration-s", "10.2", "--no-gif", *extra,
                     "--out", outs[key]) == 0
     return outs
 
