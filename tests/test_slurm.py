@@ -178,7 +178,7 @@ def test_smoke_workflow_on_slurm_equals_a_local_run(cluster, tmp_path):
                                             and j["state"] == "RUNNING" and (run / VICTIM_LOG).exists()),
                                            None), 600, f"a running {VICTIM} job", log, proc)
             subprocess.run(["scancel", victim], check=True)
-            rc = proc.wait(timeout=600)  # about 4 min here
+            rc = proc.wait(timeout=1200)  # about 4 min on an idle machine; 53 jobs since Table 4 (+11), over 15 min on a loaded one
         finally:
             if proc.poll() is None:
                 proc.terminate()
