@@ -1,11 +1,17 @@
 # Evaluation stage: every method x seed and RTO on fixed randomised initialisations, teacher-scored.
 
+from ergorl.data.workers import NEW_WORKERS, heldout_enabled
+
 EVALUATION = config["evaluation"]
 # rto: the zero-residual baseline; so: the static optimisation tracked (static_optimisation.enabled);
 # both evaluated per seed on the same episodes as the methods
 BASELINES = ["rto", *(["so"] if config["static_optimisation"]["enabled"] else [])]
 EVAL_METHODS = [*BASELINES, *METHODS]
-SPLITS = list(EVALUATION["splits"])
+SPLITS = list(EVALUATION["splits"])  # the seen workers' splits (Tables 1-3)
+# evaluation.heldout_subjects: the workers held out of every training stage are evaluated as the split
+# new_workers (their clips' split from the clips rule on), into Table 4 (rule new_worker_table)
+HELDOUT = heldout_enabled(EVALUATION)
+EVAL_SPLITS = [*SPLITS, NEW_WORKERS] if HELDOUT else SPLITS
 
 
 rule evaluation_initialisations:
@@ -17,6 +23,7 @@ rule evaluation_initialisations:
         table="results/eval/initialisations.parquet",
     params:
         evaluation={key: EVALUATION[key] for key in ("episodes_per_seed", "splits", "scene_pool")},
+        new_workers=HELDOUT,
         seeds=SEEDS,
         seed=config["seed"],
     log:
@@ -59,7 +66,7 @@ rule evaluate_policy:
     wildcard_constraints:
         method="|".join(EVAL_METHODS),
         seed=r"\d+",
-        split="|".join(SPLITS),
+        split="|".join(EVAL_SPLITS),
     params:
         config={**{key: config[key] for key in ("rl", "risk", "safety", "scenes", "seed")},
                 "evaluation": {key: EVALUATION[key] for key in EVALUATION_JOB_KEYS}},
@@ -81,4 +88,4 @@ for _method in EVAL_METHODS:  # one target per method: `snakemake --cores 2 eval
         name:
             f"evaluate_{_method}"
         input:
-            evaluations("summary", [_method]),
+            evaluations("summary", [_method], EVAL_SPLITS),
