@@ -317,3 +317,5 @@ def test_the_static_offset_policy_applies_the_offsets_through_the_filter(smoke, 
         obs = batch.observe()
         np.testing.assert_allclose(batch.residual[0], smooth[step + 1], atol=1e-5)
         np.testing.assert_allclose(batch.residual[1], 0.0, atol=1e-9)
+    plain = StaticOffsetPolicy(batch, load_offsets(tmp_path / "offsets.npz"), invert_filter=False)  # the warm start's
+    np.testing.assert_allclose(plain(obs), np.arctanh(plain.desired() / batch.bounds), atol=1e-6)

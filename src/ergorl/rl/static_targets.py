@@ -10,7 +10,12 @@ new). The policy inverts the filter, new = (desired - f previous) / (1 - f), so 
 residual equals the offset wherever that stays inside the bounds (``u`` is clipped to the action
 box), and returns ``u = artanh(new / bound)``: the static optimisation is tracked as it is,
 without the filter's lag. That ``u`` is a function of what the policy observes (the reference
-frame through the snippet and time, and the previous residual), so a policy can imitate it.
+frame through the snippet and time, and the previous residual), so a policy can imitate it, but
+it is a steep one (x 1 / (1 - f) = 5 in the previous residual): a cloned policy's small errors
+are amplified in closed loop (measured: the clone of it executed 0.06 rad of residual for SO's
+0.036, success 0.81 against SO's 0.91). ``invert_filter=False`` plays u = artanh(offset / bound)
+instead, which the filter delays by f / (1 - f) = 4 steps (0.13 s) but which is a smooth function
+of the state: the warm start's targets (:mod:`ergorl.rl.warm_start`).
 """
 
 from __future__ import annotations
@@ -25,9 +30,9 @@ from ergorl.static_optimisation.files import StaticOffsets
 class StaticOffsetPolicy:
     """u of the static optimisation's offsets for every slot of ``batch`` (module docstring)."""
 
-    def __init__(self, batch: CorrectionBatch, offsets: StaticOffsets) -> None:
+    def __init__(self, batch: CorrectionBatch, offsets: StaticOffsets, invert_filter: bool = True) -> None:
         offsets.check(tuple(JOINT_NAMES), batch.bounds)
-        self.batch, self.offsets = batch, offsets
+        self.batch, self.offsets, self.invert_filter = batch, offsets, invert_filter
         self._limit = np.tanh(batch.settings.action_clip)
 
     def desired(self) -> np.ndarray:
@@ -43,7 +48,7 @@ class StaticOffsetPolicy:
 
     def __call__(self, obs: np.ndarray) -> np.ndarray:
         batch = self.batch
-        f = batch.settings.residual_filter
+        f = batch.settings.residual_filter if self.invert_filter else 0.0
         desired = self.desired()
         new = (desired - f * batch.residual) / (1.0 - f) if f else desired
         u = np.arctanh(np.clip(new / batch.bounds, -self._limit, self._limit))

@@ -1,9 +1,9 @@
 """The policies' warm start: behaviour cloning of the static optimisation before PPO.
 
 ``rl.train.warm_start: so`` (README, "Warm start"): before PPO's first update, the training env
-plays the static optimisation's offsets (:class:`~ergorl.rl.static_targets.StaticOffsetPolicy`)
-for ``rl.train.bc.steps`` env steps; each observation is paired with the ``u`` that plays the
-offset, and the policy's mean action is fitted to it by mean squared error (Adam,
+plays the static optimisation's offsets (:class:`~ergorl.rl.static_targets.StaticOffsetPolicy`,
+``u = artanh(offset / bound)``, through the residual filter) for ``rl.train.bc.steps`` env steps;
+each observation is paired with that ``u``, and the policy's mean action is fitted to it by mean squared error (Adam,
 ``bc.epochs`` passes over the pairs in seeded minibatches; the log std and the value head are
 left as they are; a held-out tenth of the pairs measures the fit). Every method gets the same
 warm start; PPO then makes the correction executable and individual (the risk term) or lets it
@@ -64,7 +64,7 @@ class Demonstrations:
 
 def collect(venv: CorrectionVecEnv, offsets: StaticOffsets, steps: int) -> Demonstrations:
     """Play ``offsets`` in ``venv`` (the bare batched env) for ``steps`` env steps (module docstring)."""
-    policy = StaticOffsetPolicy(venv.batch, offsets)
+    policy = StaticOffsetPolicy(venv.batch, offsets, invert_filter=False)  # a smooth target (static_targets)
     obs = venv.reset()
     rows_obs, rows_u = [], []
     ended = survived = 0
@@ -81,8 +81,9 @@ def collect(venv: CorrectionVecEnv, offsets: StaticOffsets, steps: int) -> Demon
 
 
 def mean_action(policy: Any, obs: torch.Tensor) -> torch.Tensor:
-    """The SB3 Gaussian policy's mean action (u) for ``obs``."""
-    features = policy.extract_features(obs, policy.pi_features_extractor)
+    """The SB3 Gaussian policy's mean action (u) for ``obs`` (float32 Box observations: SB3's
+    preprocessing is the identity; the actor's own features extractor, shared or not)."""
+    features = policy.pi_features_extractor(obs)
     latent = policy.mlp_extractor.forward_actor(features)
     return policy.action_net(latent)
 
