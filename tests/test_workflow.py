@@ -180,17 +180,17 @@ def test_new_workers_are_held_out_of_everything_and_get_table4(workdir):
     assert set(init.loc[init.split == "new_workers", "subject_id"]) == held
     assert not set(init.loc[init.split == "val", "subject_id"]) & held
     table4 = (workdir / "results/tables/table4_new_workers.md").read_text().splitlines()
-    assert [c.strip() for c in table4[0].split("|")[1:-1]] == ["Metrics", "RTO", "SPO", "PPO", "Proposed", "W/o Subject"]
+    assert [c.strip() for c in table4[0].split("|")[1:-1]] == ["Metrics", "RTO", "SO", "SPO", "PPO", "Proposed", "W/o Subject"]
     rows = {line.split("|")[1].strip(): [c.strip() for c in line.split("|")[2:-1]] for line in table4[2:]}
     assert list(rows) == [f"{m}: {w}" for m in ("Mean risk", "Tail prob.", "Success")
                           for w in ("new workers", "seen workers", "gap (new − seen)")]
     table1 = {line.split("|")[1].strip(): [c.strip() for c in line.split("|")[2:-1]]
               for line in (workdir / "results/tables/table1.md").read_text().splitlines()[2:]}
     for metric in ("Mean risk", "Tail prob.", "Success"):  # the seen workers' row is Table 1's
-        assert rows[f"{metric}: seen workers"][:4] == table1[metric]
+        assert rows[f"{metric}: seen workers"][:5] == table1[metric]
     numbers = pd.read_csv(workdir / "results/tables/table4_new_workers.csv")
     assert set(numbers.workers) == {"new", "seen", "gap"} and (numbers.seeds == 2).all()
-    assert set(numbers.method) == {"rto", "spo", "ppo", "proposed", "no_subject"}
+    assert set(numbers.method) == {"rto", "so", "spo", "ppo", "proposed", "no_subject"}
     wide = numbers.pivot_table(index=["method", "metric"], columns="workers", values="mean")
     np.testing.assert_allclose(wide["gap"], wide["new"] - wide["seen"], atol=1e-12)
     assert (workdir / "results/tables/table4_new_workers.tex").read_text().startswith("\\begin{table}")

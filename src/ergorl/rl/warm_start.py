@@ -5,7 +5,8 @@ plays the static optimisation's offsets (:class:`~ergorl.rl.static_targets.Stati
 ``u = artanh(offset / bound)``, through the residual filter) for ``rl.train.bc.steps`` env steps;
 each observation is paired with that ``u``, and the policy's mean action is fitted to it by mean squared error (Adam,
 ``bc.epochs`` passes over the pairs in seeded minibatches; the log std and the value head are
-left as they are; a held-out tenth of the pairs measures the fit). Every method gets the same
+left as they are; the pairs of a held-out tenth of the episodes measure the fit: pairs of one
+episode are near-duplicates, so a random tenth of the pairs would measure memorisation). Every method gets the same
 warm start; PPO then makes the correction executable and individual (the risk term) or lets it
 go (SPO has no risk term, the KL pulls toward the demonstration).
 
@@ -60,24 +61,28 @@ class Demonstrations:
     obs: np.ndarray  # (n, obs_dim) float32, as the policy sees it
     actions: np.ndarray  # (n, 28) float32 u
     survived_share: float  # episodes that reached their clip's end during the collection
+    episodes: np.ndarray | None = None  # (n,) the episode each pair belongs to (held-out pairs: whole episodes)
 
 
 def collect(venv: CorrectionVecEnv, offsets: StaticOffsets, steps: int) -> Demonstrations:
     """Play ``offsets`` in ``venv`` (the bare batched env) for ``steps`` env steps (module docstring)."""
     policy = StaticOffsetPolicy(venv.batch, offsets, invert_filter=False)  # a smooth target (static_targets)
     obs = venv.reset()
-    rows_obs, rows_u = [], []
+    rows_obs, rows_u, rows_episode = [], [], []
+    episode = np.arange(venv.num_envs)  # a running episode number per env
     ended = survived = 0
     for _ in range(max(1, -(-steps // venv.num_envs))):
         u = policy(obs)
         rows_obs.append(obs.copy())
         rows_u.append(u)
+        rows_episode.append(episode.copy())
         obs, _, dones, infos = venv.step(u)
         for i in np.flatnonzero(dones):
             ended += 1
             survived += bool(infos[i]["episode_summary"]["survived"])
+            episode[i] = venv.num_envs + ended - 1
     return Demonstrations(np.concatenate(rows_obs).astype(np.float32), np.concatenate(rows_u).astype(np.float32),
-                          survived / ended if ended else float("nan"))
+                          survived / ended if ended else float("nan"), np.concatenate(rows_episode))
 
 
 def mean_action(policy: Any, obs: torch.Tensor) -> torch.Tensor:
@@ -93,9 +98,13 @@ def clone(policy: Any, demonstrations: Demonstrations, settings: BehaviourClonin
     and training mean squared errors (in u) before and after."""
     rng = np.random.default_rng(np.random.SeedSequence([int(seed), BC_STREAM]))
     n = len(demonstrations.obs)
-    order = rng.permutation(n)
-    held = order[: max(1, n // 10)]
-    train = order[len(held):] if n > 1 else order
+    episodes = demonstrations.episodes if demonstrations.episodes is not None else np.arange(n)
+    unique = np.unique(episodes)
+    held_episodes = rng.permutation(unique)[: max(1, len(unique) // 10)] if len(unique) > 1 else unique[:0]
+    mask = np.isin(episodes, held_episodes)  # whole episodes held out: a fit that generalises, not memorises
+    held, train = np.flatnonzero(mask), np.flatnonzero(~mask)
+    if not len(held):
+        held = train
     obs = torch.as_tensor(demonstrations.obs)
     target = torch.as_tensor(demonstrations.actions)
     parameters = [p for name, p in policy.named_parameters() if name != "log_std" and not name.startswith("value_net")]
