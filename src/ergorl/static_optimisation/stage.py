@@ -8,7 +8,7 @@ workers); other clips get zero offsets. A clip whose search raises is logged, li
 summary and gets zero offsets (one bad clip never kills the run). Writes the offsets
 (:mod:`.files`) and a JSON summary: per category the mean static fused risk of the keyframes
 before and after, the share of keyframes optimised, the mean |offset| per joint group, the
-postures scored and the wall time.
+postures scored and (under ``timing``) the wall time.
 """
 
 from __future__ import annotations
@@ -120,4 +120,4 @@ def summarise(results: list[tuple[dict, ClipOptimisation]], groups: Mapping[str,
             "mean_abs_offset_rad": {g: round(float(np.abs(offsets[:, group_of == g]).mean()), 4) for g in groups}}
     return {"settings": {k: (list(v) if isinstance(v, tuple) else v) for k, v in settings.__dict__.items()},
             "per_category": per_category, "postures_scored": int(sum(r.evaluations for _, r in results)),
-            "wall_s": round(wall_s, 1), "failed": failed}
+            "failed": failed, "timing": {"wall_s": round(wall_s, 1)}}  # timing: machine-dependent by nature
